@@ -17,10 +17,15 @@ d(M_y,eq)/d(chord scale) by jax.jvp against a central difference with the cycles
 on one seed of S seconds (:func:`chord_gradient`, also used by tests/test_fatigue.py).
 
 Channel names: harpy_jax.sim's root_mx is the moment about x4 (flapwise bending), root_my
-about y4 (edgewise), see harpy_jax.sim.simulate.CHANNELS. The thesis's M_y of table 58 is the
-flapwise moment (ch. 5.2.2: its M_x is the edgewise one, which "fluctuates more" with the low
-edgewise aerodynamic damping, and the flapwise direction has the aerodynamic dissipation), so
-``root_My_eq_Nm`` is our root_mx; both are reported, labelled.
+about y4 (edgewise), see harpy_jax.sim.simulate.CHANNELS. Both are the structural (internal)
+root moments, aerodynamic + gravity + inertial loads by force summation
+(harpy_jax.sim.model.blade_root_moments), as HAWC2's MomentMx/My Mbdy:blade1 nodenr:1; the
+aerodynamic parts alone (root_mx_aero, root_my_aero, what this experiment reported before) are
+reported too (``*_aero_*`` keys). The thesis's M_y of table 58 is the flapwise moment (ch. 5.2.2:
+its M_x is the edgewise one, which "fluctuates more" with the low edgewise aerodynamic damping,
+and the flapwise direction has the aerodynamic dissipation), so ``root_My_eq_Nm`` is our root_mx;
+both are reported, labelled. The thesis gives no HAWC2 equivalent load for the edgewise moment
+(table 58 has M_y only), so the edgewise figure has no reference.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from harpy_jax.wind import TurbulentWind, WindBox  # noqa: E402
 from harpy_jax.wind.mann import mann_box  # noqa: E402
 
 THESIS_MY_EQ = 8.073e6  # thesis table 58, HAWC2
-CHANNELS = ("root_mx", "root_my", "shaft_torque", "tilt_moment", "yaw_moment")
+CHANNELS = ("root_mx", "root_my", "root_mx_aero", "root_my_aero", "shaft_torque", "tilt_moment", "yaw_moment")
 
 
 def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None):
@@ -160,7 +165,8 @@ def main(argv=None) -> int:
     sig = {k: np.asarray(v)[:, keep:] for k, v in outs.items()}
     mx, my = tensile(sig["root_mx"]), tensile(sig["root_my"])
     res, per_seed = {}, [{} for _ in range(a.seeds)]
-    for name, x in (("root_mx", mx), ("root_my", my)):
+    for name, x in (("root_mx", mx), ("root_my", my), ("root_mx_aero", tensile(sig["root_mx_aero"])),
+                    ("root_my_aero", tensile(sig["root_my_aero"]))):
         sigs = [x[s, :, 0] for s in range(a.seeds)]  # blade 1 (thesis: blade 0), all seeds
         cyc = fatigue.stack_cycles([fatigue.rainflow_cycles(v) for v in sigs])
         res[name] = float(fatigue.thesis_equivalent_moment(np.stack(sigs), cyc))
@@ -184,10 +190,15 @@ def main(argv=None) -> int:
         # which is harpy_jax.sim's root_mx.
         "root_My_eq_Nm": res["root_mx"], "root_Mx_eq_Nm": res["root_my"],
         "root_flap_eq_Nm": res["root_mx"], "root_edge_eq_Nm": res["root_my"],
+        # the aerodynamic parts alone (no gravity, no inertia), as reported before the structural
+        # root moments
+        "root_My_eq_aero_Nm": res["root_mx_aero"], "root_Mx_eq_aero_Nm": res["root_my_aero"],
         "thesis_hawc2_My_eq_Nm": THESIS_MY_EQ,
         "My_eq_rel_diff_vs_hawc2": res["root_mx"] / THESIS_MY_EQ - 1.0,
         "root_flap_del1hz_m10_Nm": res["root_mx_del1hz_m10"],
         "root_edge_del1hz_m10_Nm": res["root_my_del1hz_m10"],
+        "root_moments": "structural: aerodynamic + gravity + inertial (harpy_jax.sim.model."
+                        "blade_root_moments); *_aero_* the aerodynamic part alone",
         "shaft_torque_del1hz_m4_Nm": res["shaft_torque"],
         "tower_top_tilt_del1hz_m4_Nm": res["tilt_moment"],
         "tower_top_yaw_del1hz_m4_Nm": res["yaw_moment"],

@@ -246,11 +246,13 @@ def rotor_loads(model: SimModel, kin: SectionKinematics, ev: AeroEvaluation, ome
     """Integrated loads from the forces per length (trapezoid rule along the span).
 
     Returns a dict: thrust [N] (along the shaft), shaft_torque [N m] (about the shaft, positive
-    driving the rotor), aero_power [W] = torque · Ω, root_mx, root_my [N m] per blade (the moment
-    vector of the blade's forces about its root, components in frame 4: M_x about x4 — flapwise
-    bending, negative for positive thrust — and M_y about y4 — edgewise bending, positive for a
-    driving force), yaw_moment and tilt_moment [N m] about the tower top (frame 1 z and x; a yaw
-    moment of the same sign as the wind's yaw angle turns the rotor back into the wind).
+    driving the rotor), aero_power [W] = torque · Ω, root_mx_aero, root_my_aero [N m] per blade
+    (the moment vector of the blade's aerodynamic forces about its root, components in frame 4:
+    M_x about x4 — flapwise bending, negative for positive thrust — and M_y about y4 — edgewise
+    bending, positive for a driving force; the total root moments with gravity and inertia are
+    :func:`blade_root_moments`), yaw_moment and tilt_moment [N m] about the tower top (frame 1 z
+    and x; a yaw moment of the same sign as the wind's yaw angle turns the rotor back into the
+    wind).
     """
     tb = model.turbine
     wz = _trapezoid_weights(tb.planform.span)  # (sec,)
@@ -267,16 +269,62 @@ def rotor_loads(model: SimModel, kin: SectionKinematics, ev: AeroEvaluation, ome
     r_s2 = jnp.stack([jnp.zeros((), dtype), -tb.rotor.shaft_length, jnp.zeros((), dtype)])
     moment2_tt = moment2 + _cross(r_s2, force2)
     moment1 = kin.a02.T @ moment2_tt  # A_01 = I for the moments' frame here: frame 1 ≈ frame 0
-    root4 = jnp.stack([jnp.zeros((), dtype), jnp.zeros((), dtype), tb.rotor.hub_radius])
-    m_root4 = jnp.einsum("s,bsi->bi", wz, _cross(kin.r4 - root4[None, None, :], ev.f4))
+    m_root4 = jnp.einsum("s,bsi->bi", wz, _cross(kin.r4 - _blade_root4(tb, dtype)[None, None, :], ev.f4))
     return {
         "thrust": thrust,
         "shaft_torque": torque,
         "aero_power": torque * omega,
-        "root_mx": m_root4[:, 0],
-        "root_my": m_root4[:, 1],
+        "root_mx_aero": m_root4[:, 0],
+        "root_my_aero": m_root4[:, 1],
         "yaw_moment": moment1[2],
         "tilt_moment": moment1[0],
+    }
+
+
+def _blade_root4(turbine: Turbine, dtype):
+    """The blade root in frame 4: on the coned blade axis at the hub radius, (3,) [m]."""
+    zero = jnp.zeros((), dtype)
+    return jnp.stack([zero, zero, jnp.asarray(turbine.rotor.hub_radius, dtype)])
+
+
+def blade_root_moments(model: SimModel, state: SimState, loads: dict, omega, omega_dot, qdd):
+    """The blade-root bending moments by force summation: the internal (sectional) moment at the
+    root that HAWC2 outputs as ``MomentMx/My Mbdy:blade1 nodenr:1 coo:blade1``,
+
+        M_root = Σ_i w_i (r_i − r_root) × f_aero,i + Σ_j w_j m_j (r_j − r_root) × (g − a_j),
+
+    components in frame 4 of each blade (no pitch rotation). The first sum is
+    :func:`rotor_loads`' aerodynamic moment (``root_mx_aero``, ``root_my_aero``: the sections'
+    forces per length, trapezoid weights w_i). The second is the weight and the d'Alembert
+    inertia force of the blade at the structural stations j (``turbine.structure``: mass per
+    length m_j on the blade axis — the centre-of-mass offsets are not modelled, as in the modal
+    integrals — trapezoid weights, the quadrature of the generated equations' mass integrals),
+    with r_j and the absolute acceleration a_j (frame 0's, in frame-4 components) of the
+    kinematics — rigid: centripetal and Ω̇ loads with tilt, cone and prebend; flexible: the
+    generated kinematics' velocity differentiated in time along (q̇, q̈, Ω, Ω̇), so also Coriolis,
+    vibration, tower-top and shaft-torsion motion. Gravity g is along +z0 (frame 0's z points
+    down, thesis ch. 2; |g| = the kinematics' ``gravity``). The root is on the coned blade axis at
+    the hub radius.
+
+    The station sum is evaluated in the factored form of
+    :meth:`~harpy_jax.sim.kinematics.AbstractKinematics.inertia_basis`: position and acceleration
+    are linear in the basis functions B_k(z), so Σ_j w_j m_j (r_j − r_root) × (g − a_j) =
+    Σ_kl M_kl R_k × (δ_l0 g − C_l) with M_kl = Σ_j w_j m_j B_k(z_j) B_l(z_j) — the same sum, but
+    the kinematics are evaluated at the 4 (rigid) or 10 (flexible) basis points instead of at every
+    station (tests/test_root_loads.py checks it against the station-by-station sum).
+
+    ``omega_dot`` is Ω̇ and ``qdd`` the q̈ of this right-hand side. Returns ``root_mx`` (about x4,
+    flapwise) and ``root_my`` (about y4, edgewise) [N m], (blade,).
+    """
+    tb = model.turbine
+    mass, r, c, g4 = model.kinematics.inertia_basis(tb.rotor, tb.planform, tb.structure, state.azimuth, omega,
+                                                    omega_dot, state.q, state.qd, qdd)
+    # P_k = Σ_l M_kl (δ_l0 g − C_l), elementwise products and sums (no small dot kernels)
+    p = mass[None, :, 0, None] * g4[:, None, :] - jnp.sum(mass[None, :, :, None] * c[:, None, :, :], axis=2)
+    m_in = jnp.sum(_cross(r, p), axis=1)  # (blade, 3)
+    return {
+        "root_mx": loads["root_mx_aero"] + m_in[:, 0],
+        "root_my": loads["root_my_aero"] + m_in[:, 1],
     }
 
 
@@ -308,10 +356,10 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
     free = op.control is not None
     if free:
         omega_dot = _rotor_acceleration(model, state, op, cmd, loads["shaft_torque"])
+    if not free:
+        # Ω̇ of the prescribed rotor speed (the schedule's time derivative).
+        _, omega_dot = jax.jvp(op.rotor_speed, (state.t,), (jnp.ones((), dtype),))
     if model.n_dof:
-        if not free:
-            # Ω̇ of the prescribed rotor speed (the schedule's time derivative).
-            _, omega_dot = jax.jvp(op.rotor_speed, (state.t,), (jnp.ones((), dtype),))
         qdd = model.kinematics.accelerations(state.q, state.qd, omega, omega_dot, state.azimuth, ev.f4)
     else:
         qdd = jnp.zeros_like(state.qd)
@@ -333,6 +381,7 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         "pitch": pitch,
         "wind_speed": v0,
         **loads,
+        **blade_root_moments(model, state, loads, omega, omega_dot, qdd),
         "cp": loads["aero_power"] / (q_dyn * v0),
         "ct": loads["thrust"] / q_dyn,
         "tip_edge": kin.tip_deflection4[:, 0],

@@ -43,8 +43,13 @@ CHANNELS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "shaft_torque": ("N m", (), "aerodynamic torque about the shaft axis (driving positive)"),
     "cp": ("1", (), "power coefficient P / (½ ρ π R² V³)"),
     "ct": ("1", (), "thrust coefficient T / (½ ρ π R² V²)"),
-    "root_mx": ("N m", ("blade",), "blade-root moment about x4 (flapwise bending; −∫(z−z_root) f_y dz)"),
-    "root_my": ("N m", ("blade",), "blade-root moment about y4 (edgewise bending; ∫(z−z_root) f_x dz)"),
+    "root_mx": ("N m", ("blade",), "blade-root moment about x4 (flapwise bending), structural: aerodynamic + "
+                "gravity + inertial loads outboard of the root (HAWC2 MomentMx Mbdy:blade1 nodenr:1; "
+                "model.blade_root_moments)"),
+    "root_my": ("N m", ("blade",), "blade-root moment about y4 (edgewise bending), structural: aerodynamic + "
+                "gravity + inertial loads (model.blade_root_moments)"),
+    "root_mx_aero": ("N m", ("blade",), "aerodynamic part of root_mx (−∫(z−z_root) f_y dz)"),
+    "root_my_aero": ("N m", ("blade",), "aerodynamic part of root_my (∫(z−z_root) f_x dz)"),
     "tip_flap": ("m", ("blade",), "tip deflection along y4 (flapwise) from the undeformed blade"),
     "tip_edge": ("m", ("blade",), "tip deflection along x4 (edgewise) from the undeformed blade"),
     "tower_top_x": ("m", (), "tower-top displacement along x0"),

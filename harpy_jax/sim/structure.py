@@ -32,7 +32,7 @@ from ..structure import _generated as gen
 from ..structure.integrals import ModalIntegrals, SectionModes, aero_integrals
 from ..structure.params import StructuralParams
 from ..turbine import Turbine
-from .kinematics import AbstractKinematics, SectionKinematics, _mm, _mtv
+from .kinematics import AbstractKinematics, SectionKinematics, _mm, _mtv, _mv, basis_motion, frame_motion
 
 # Fallback frequencies [Hz] (DTU 10 MW RWT standstill blade modes: 1st flap, 1st edge, 2nd flap).
 _FALLBACK_HZ = (0.61, 0.93, 1.74, 1.9, 3.3, 4.0)
@@ -136,23 +136,33 @@ class FlexibleKinematics(AbstractKinematics):
     def n_dof(self) -> int:
         return gen.N_MODES * int(self.params.blade_offset.shape[0]) + len(gen.TOWER_DOFS)
 
+    def _frames(self, q, azimuth):
+        """``(a02, a23, a34, a04)`` at the state; A_23, A_34 and A_04 per blade."""
+        n_b = int(self.params.blade_offset.shape[0])
+        a01, a12, a23, a34_one = gen.frame_tensors(q, azimuth, self.params)
+        a02 = _mm(a12, a01)
+        a34 = jnp.broadcast_to(a34_one, (n_b, 3, 3))
+        return a02, a23, a34, _mm(a34, _mm(a23, a02[None]))
+
+    def _deformed(self, q, sec: SectionModes):
+        """Frame-4 positions (blade, n, 3) of the points of ``sec`` deformed by the modes, and the
+        deflections dx, dy (blade, n)."""
+        n_b = int(self.params.blade_offset.shape[0])
+        qb = q[:n_b * gen.N_MODES].reshape(n_b, gen.N_MODES)
+        # Σ_m q_bm φ_m(s) as a fused product and sum (3 modes; no dot kernel).
+        dx = jnp.sum(qb[:, :, None] * sec.phi_x[None], axis=1)
+        dy = jnp.sum(qb[:, :, None] * sec.phi_y[None], axis=1)
+        z = jnp.broadcast_to(sec.z, dx.shape)
+        return jnp.stack([sec.x0[None, :] + dx, sec.y0[None, :] + dy, z], -1), dx, dy
+
     def __call__(self, rotor, planform, azimuth, omega, q, qd):
         p = self.params
         n_b = rotor.n_blades
         dtype = jnp.result_type(planform.span)
         x0, v4 = gen.section_positions_and_velocities(q, qd, omega, azimuth, p, self.sections)
-        a01, a12, a23, a34_one = gen.frame_tensors(q, azimuth, p)
-        a02 = _mm(a12, a01)
-        a34 = jnp.broadcast_to(a34_one, (n_b, 3, 3))
-        a04 = _mm(a34, _mm(a23, a02[None]))
+        a02, a23, a34, a04 = self._frames(q, azimuth)
         nb = n_b * gen.N_MODES
-        qb = q[:nb].reshape(n_b, gen.N_MODES)
-        sec = self.sections
-        # Σ_m q_bm φ_m(s) as a fused product and sum (3 modes; no dot kernel).
-        dx = jnp.sum(qb[:, :, None] * sec.phi_x[None], axis=1)
-        dy = jnp.sum(qb[:, :, None] * sec.phi_y[None], axis=1)
-        z = jnp.broadcast_to(sec.z, dx.shape)
-        r4 = jnp.stack([sec.x0[None, :] + dx, sec.y0[None, :] + dy, z], -1)
+        r4, dx, dy = self._deformed(q, self.sections)
         r3 = _mtv(a34[:, None], r4)
         r_plane = jnp.sqrt(r3[..., 0] ** 2 + r3[..., 2] ** 2)
         qt = q[nb:]
@@ -167,6 +177,37 @@ class FlexibleKinematics(AbstractKinematics):
             hub0=hub0, azimuth_b=azimuth + eta, tip_deflection4=tip4,
             tower_top0=jnp.stack([qt[0], qt[1], zero]),
         )
+
+    def inertia_basis(self, rotor, planform, structure, azimuth, omega, omega_dot, q, qd, qdd):
+        """See :meth:`AbstractKinematics.inertia_basis`; the basis of the generated equations
+        (``_generated.BASIS``: 1, z, x0, y0, φ_x, φ_y) and its mass matrix ``integrals.mass``
+        (the structural stations' trapezoid quadrature, the very integrals of M, C, K, F;
+        ``structure`` is not read).
+
+        A point of the blade is at x0(t) = hub0 + A_04ᵀ r4, r4 = (x0 + Σ φ_x q, y0 + Σ φ_y q, z)
+        (the generated kinematics, 2.19); its acceleration a4 = A_04 ä_hub + W2 r4 + 2 W1 ṙ4 + r̈4
+        (:func:`~harpy_jax.sim.kinematics.basis_motion`) with the frame's motion differentiated
+        along (q̇, q̈, ψ̇ = Ω, Ω̇) from ``frame_tensors`` and the rotor-centre position: every
+        inertial term of the model (centripetal, Coriolis, Ω̇, tower-top and shaft-torsion
+        motion, vibration). Gravity is ``params.gravity`` along +z0."""
+        p = self.params
+        dtype = q.dtype
+        n_b = int(p.blade_offset.shape[0])
+        nb = n_b * gen.N_MODES
+        zero = jnp.zeros((), dtype)
+        r_s2 = jnp.stack([zero, -p.shaft_length, zero])
+
+        def frame(q_, psi):
+            a02, _, _, a04 = self._frames(q_, psi)
+            return a04, jnp.stack([q_[nb], q_[nb + 1], -p.tower_height]) + _mtv(a02, r_s2)
+
+        f = lambda a: jnp.asarray(a, dtype)  # noqa: E731
+        a04, w1, w2, acc_hub4 = frame_motion(frame, (q, f(azimuth)), (qd, f(omega)), (qdd, f(omega_dot)))
+        shape = (n_b, gen.N_MODES)
+        r, c = basis_motion(a04, w1, w2, acc_hub4, jnp.stack([zero, zero, f(rotor.hub_radius)]),
+                            q[:nb].reshape(shape), qd[:nb].reshape(shape), qdd[:nb].reshape(shape))
+        g0 = jnp.stack([zero, zero, f(p.gravity)])
+        return self.integrals.mass, r, c, _mv(a04, jnp.broadcast_to(g0, (n_b, 3)))
 
     def accelerations(self, q, qd, omega, omega_dot, azimuth, f4):
         """q̈ (dof,) for the aerodynamic forces per length ``f4`` (blade, sec, 3) in frame 4."""
