@@ -156,9 +156,27 @@ def test_short_run_starts_settled(small):
     first, last = np.mean(cp[:n_rev]), np.mean(cp[-n_rev:])
     assert abs(last - first) < 3e-3 * last
     assert 0.40 < last < 0.52
-    # Channels: shapes and thesis signs (root M_x negative under a downwind thrust).
+    # Channels: shapes and thesis signs (aerodynamic root M_x negative under a downwind thrust,
+    # M_y positive for a driving force).
     assert res["root_mx"].shape == (case.n_steps, 3)
-    assert np.all(res["root_mx"] < 0) and np.all(res["root_my"] > 0) and np.all(res["thrust"] > 0)
+    assert np.all(res["root_mx_aero"] < 0) and np.all(res["root_my_aero"] > 0) and np.all(res["thrust"] > 0)
+    # The structural root moments are the aerodynamic ones plus gravity and inertia
+    # (blade_root_moments, tested against analytic loads in tests/test_root_loads.py) at each
+    # step's azimuth; gravity swings the edgewise moment through zero once per revolution.
+    from harpy_jax.sim.model import SimState, blade_root_moments
+
+    model, _ = build(small, case)
+    zero = {"root_mx_aero": jnp.zeros((3,)), "root_my_aero": jnp.zeros((3,))}
+
+    def inertial(psi):
+        s = SimState(t=jnp.zeros(()), azimuth=psi, inflow=None, stall=None, q=jnp.zeros((0,)), qd=jnp.zeros((0,)))
+        out = blade_root_moments(model, s, zero, jnp.asarray(0.673), jnp.zeros(()), jnp.zeros((0,)))
+        return jnp.stack([out["root_mx"], out["root_my"]], -1)
+
+    mom = np.asarray(jax.vmap(inertial)(jnp.asarray(res["azimuth"])))
+    np.testing.assert_allclose(res["root_mx"] - res["root_mx_aero"], mom[..., 0], rtol=1e-9, atol=1.0)
+    np.testing.assert_allclose(res["root_my"] - res["root_my_aero"], mom[..., 1], rtol=1e-9, atol=1.0)
+    assert np.min(res["root_my"]) < 0 < np.max(res["root_my"])
     ds = res.to_xarray()
     assert ds["cp"].attrs["units"] == "1" and ds["shaft_torque"].attrs["units"] == "N m"
 
