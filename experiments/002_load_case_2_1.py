@@ -51,6 +51,7 @@ from harpy_jax.wind import TurbulentWind, WindBox  # noqa: E402
 from harpy_jax.wind.mann import mann_box  # noqa: E402
 
 THESIS_MY_EQ = 8.073e6  # thesis table 58, HAWC2
+THESIS_RECORD_S = 6 * 600.0  # thesis ch. 5.2.2: 6 seeds × the last 600 s of 1000 s
 CHANNELS = ("root_mx", "root_my", "root_mx_aero", "root_my_aero", "shaft_torque", "tilt_moment", "yaw_moment")
 
 
@@ -194,6 +195,12 @@ def main(argv=None) -> int:
         # root moments
         "root_My_eq_aero_Nm": res["root_mx_aero"], "root_Mx_eq_aero_Nm": res["root_my_aero"],
         "thesis_hawc2_My_eq_Nm": THESIS_MY_EQ,
+        # eq. 5.9 divides by a fixed N_B = 1e5, so M_eq grows with the record as (cycles)^(1/m):
+        # a shorter or smaller batch than the thesis's 6 × 600 s reads low. For short checks only,
+        # the same statistics scaled to 3600 s of record (an estimate, not a measurement).
+        "record_scale_to_thesis": (THESIS_RECORD_S / (used * a.seeds)) ** (1.0 / 10.0),
+        "root_My_eq_scaled_to_thesis_record_Nm": res["root_mx"] * (THESIS_RECORD_S / (used * a.seeds)) ** 0.1,
+        "root_Mx_eq_scaled_to_thesis_record_Nm": res["root_my"] * (THESIS_RECORD_S / (used * a.seeds)) ** 0.1,
         "My_eq_rel_diff_vs_hawc2": res["root_mx"] / THESIS_MY_EQ - 1.0,
         "root_flap_del1hz_m10_Nm": res["root_mx_del1hz_m10"],
         "root_edge_del1hz_m10_Nm": res["root_my_del1hz_m10"],

@@ -13,7 +13,7 @@ bounds [0.2, 5] by projection.
 
 Objective (each term divided by its value for the appendix-D gains on the training seeds):
 
-    J = DEL(root M_y, m = 10) + DEL(tower-base fore-aft, m = 4) + speed penalty mean((Ω − Ω_r)/Ω_r)²
+    J = DEL(root M_y (flapwise: root_mx), m = 10) + DEL(tower-base fore-aft, m = 4) + speed penalty mean((Ω − Ω_r)/Ω_r)²
     subject to  energy ≥ 99.5 % of the baseline's (quadratic penalty, ρ = 1e4 on the relative
     violation)
 

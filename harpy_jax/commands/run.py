@@ -40,6 +40,7 @@ def summary_of(res) -> dict:
     out["last_revolution_mean"] = {
         "cp": m("cp"), "ct": m("ct"), "aero_power_W": m("aero_power"), "thrust_N": m("thrust"),
         "shaft_torque_Nm": m("shaft_torque"), "root_Mx_Nm": m("root_mx"), "root_My_Nm": m("root_my"),
+        "root_Mx_aero_Nm": m("root_mx_aero"), "root_My_aero_Nm": m("root_my_aero"),
         "tip_flap_m": m("tip_flap"), "tip_edge_m": m("tip_edge"), "tower_top_y_m": m("tower_top_y"),
         "rotor_speed_rpm": m("rotor_speed") * 30.0 / np.pi, "pitch_deg": float(np.degrees(m("pitch"))),
     }

@@ -227,9 +227,6 @@ def station_mass_matrix(rotor: Rotor, planform: Planform, structure: BladeStruct
     return jnp.sum(basis[:, None, :] * basis[None, :, :] * w[None, None, :], axis=-1)
 
 
-RIGID_BASIS = ("one", "z", "x0", "y0")  # the undeformed blade's basis (first four of _generated.BASIS)
-
-
 class RigidKinematics(AbstractKinematics):
     """The rigid turbine: tower, shaft and blades undeformed (thesis eq. 2.19 with q = 0).
 
@@ -259,14 +256,6 @@ class RigidKinematics(AbstractKinematics):
         r_s3 = jnp.stack([jnp.zeros((), dtype), -rotor.shaft_length, jnp.zeros((), dtype)])
         return a02, tower_top0, r_s3
 
-    @staticmethod
-    def _position0(psi, r3, a02, tower_top0, r_s3):
-        """Frame-0 positions of points ``r3`` (blade, n, 3) (frame 3, from the rotor centre) at the
-        blade azimuths ``psi`` (blade,); also returns A_23 (blade, 3, 3)."""
-        a23 = rot_y(psi)  # (blade, 3, 3)
-        a03 = _mm(a23, a02[None])
-        return tower_top0[None, None, :] + _mtv(a03[:, None], r_s3[None, None, :] + r3), a23
-
     def _azimuths(self, rotor, azimuth, dtype):
         eta = jnp.arange(rotor.n_blades, dtype=dtype) * (2.0 * jnp.pi / rotor.n_blades)  # blade b's offset
         return jnp.asarray(azimuth, dtype) + eta  # (blade,)
@@ -287,7 +276,9 @@ class RigidKinematics(AbstractKinematics):
         r3 = _mtv(a34[:, None], r4)  # (blade, sec, 3)
 
         def position0(psi):
-            return self._position0(psi, r3, a02, tower_top0, r_s3)
+            a23 = rot_y(psi)  # (blade, 3, 3)
+            a03 = _mm(a23, a02[None])
+            return tower_top0[None, None, :] + _mtv(a03[:, None], r_s3[None, None, :] + r3), a23
 
         (x0, a23), (dx0_dpsi, _) = jax.jvp(position0, (az_b,), (jnp.ones_like(az_b),))
         a04 = _mm(a34, _mm(a23, a02[None]))

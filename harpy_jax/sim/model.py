@@ -308,10 +308,12 @@ def blade_root_moments(model: SimModel, state: SimState, loads: dict, omega, ome
 
     The station sum is evaluated in the factored form of
     :meth:`~harpy_jax.sim.kinematics.AbstractKinematics.inertia_basis`: position and acceleration
-    are linear in the basis functions B_k(z), so Σ_j w_j m_j (r_j − r_root) × (g − a_j) =
-    Σ_kl M_kl R_k × (δ_l0 g − C_l) with M_kl = Σ_j w_j m_j B_k(z_j) B_l(z_j) — the same sum, but
-    the kinematics are evaluated at the 4 (rigid) or 10 (flexible) basis points instead of at every
-    station (tests/test_root_loads.py checks it against the station-by-station sum).
+    are linear in the basis functions B_k(z) (1, z, x0, y0, mode shapes), so
+    Σ_j w_j m_j (r_j − r_root) × (g − a_j) = Σ_kl M_kl R_k × (δ_l0 g − C_l) with
+    M_kl = Σ_j w_j m_j B_k(z_j) B_l(z_j) (for the flexible blade the modal integrals' own mass
+    matrix) — the same sum, with the frame's motion computed once per blade instead of each
+    station's kinematics (about 4 µs per call instead of ~25 µs for a station-by-station jvp of
+    the generated velocity; tests/test_root_loads.py checks the two agree to round-off).
 
     ``omega_dot`` is Ω̇ and ``qdd`` the q̈ of this right-hand side. Returns ``root_mx`` (about x4,
     flapwise) and ``root_my`` (about y4, edgewise) [N m], (blade,).

@@ -28,7 +28,8 @@ CASES = ("1.0", "1.1", "1.2", "1.3", "1.4", "2.0")
 def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: int | None = None,
               progress: bool = False, inflow_model: str = "blade") -> dict:
     """Simulate the cases; returns ``{case: {cp, thrust_N, shaft_torque_Nm, root_Mx_Nm,
-    root_My_Nm, tip_flap_m, tip_edge_m, cp_hawc2, cp_harpy_thesis, cp_diff_hawc2_pct, wall_s,
+    root_My_Nm (structural root moments of blade 1: aerodynamic + gravity + inertia),
+    root_Mx_aero_Nm, root_My_aero_Nm (their aerodynamic parts), tip_flap_m, tip_edge_m, cp_hawc2, cp_harpy_thesis, cp_diff_hawc2_pct, wall_s,
     compile_s}}``."""
     from ..io.turbine_format import load_turbine
     from .case import thesis_case
@@ -48,7 +49,8 @@ def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: i
             return float(np.atleast_1d(np.mean(ch[key][-n:], axis=0))[0])
 
         r = {"cp": m("cp"), "thrust_N": m("thrust"), "shaft_torque_Nm": m("shaft_torque"),
-             "root_Mx_Nm": m("root_mx"), "root_My_Nm": m("root_my"), "tip_flap_m": m("tip_flap"),
+             "root_Mx_Nm": m("root_mx"), "root_My_Nm": m("root_my"),
+             "root_Mx_aero_Nm": m("root_mx_aero"), "root_My_aero_Nm": m("root_my_aero"), "tip_flap_m": m("tip_flap"),
              "tip_edge_m": m("tip_edge"), "yaw_moment_Nm": m("yaw_moment")}
         ref = THESIS_CP[name]
         r["cp_hawc2"] = ref["hawc2"]

@@ -14,7 +14,9 @@ energy_J               J       Σ_cases ∫ P_el dt, P_el = Q_G n_g Ω (closed l
                                aerodynamic power (prescribed speed)
 mean_power_W           W       mean of P_el
 root_My_DEL_Nm         N m     1-Hz DEL (ranges, m = 10, N_ref = T_total · 1 Hz) of blade 1's
-                               root M_y (:mod:`harpy_jax.fatigue`)
+                               root M_y in the thesis's naming (table 58): the *flapwise*
+                               structural root moment, channel ``root_mx`` (about x4;
+                               aerodynamic + gravity + inertia, :mod:`harpy_jax.fatigue`)
 tower_fa_DEL_Nm        N m     1-Hz DEL (m = 4) of the tower-base fore-aft moment of the
                                tower-top spring, k_ty · u_ty · H (u_ty the fore-aft, downwind
                                tower-top displacement; the structure's tower is a spring)
@@ -184,7 +186,9 @@ def terms_of(outs: dict, plant: Plant, cases: Cases) -> dict:
     sl = slice(cases.spinup_steps, None)
     om = outs["rotor_speed"][:, sl]
     p_el = outs["electrical_power"][:, sl]
-    my = outs["root_my"][:, sl, 0]
+    # "blade-root M_y" (issue 7, thesis table 58) is the flapwise moment: our root_mx (about x4),
+    # the structural moment with gravity and inertia (harpy_jax.sim.model.blade_root_moments).
+    my = outs["root_mx"][:, sl, 0]
     uty = outs["tower_top_y"][:, sl]
     tb = plant.model.turbine
     m_tower = tb.nacelle.k_ty * uty * tb.rotor.tower_height
