@@ -301,8 +301,9 @@ def blade_root_moments(model: SimModel, state: SimState, loads: dict, omega, ome
     integrals — trapezoid weights, the quadrature of the generated equations' mass integrals),
     with r_j and the absolute acceleration a_j (frame 0's, in frame-4 components) of the
     kinematics — rigid: centripetal and Ω̇ loads with tilt, cone and prebend; flexible: the
-    generated kinematics' velocity differentiated in time along (q̇, q̈, Ω, Ω̇), so also Coriolis,
-    vibration, tower-top and shaft-torsion motion. Gravity g is along +z0 (frame 0's z points
+    generated frame tensors and rotor-centre position differentiated in time along
+    (q̇, q̈, Ω, Ω̇) with the modal deflection's own rates, so also Coriolis, vibration, tower-top
+    and shaft-torsion motion. Gravity g is along +z0 (frame 0's z points
     down, thesis ch. 2; |g| = the kinematics' ``gravity``). The root is on the coned blade axis at
     the hub radius.
 

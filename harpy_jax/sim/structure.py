@@ -144,17 +144,6 @@ class FlexibleKinematics(AbstractKinematics):
         a34 = jnp.broadcast_to(a34_one, (n_b, 3, 3))
         return a02, a23, a34, _mm(a34, _mm(a23, a02[None]))
 
-    def _deformed(self, q, sec: SectionModes):
-        """Frame-4 positions (blade, n, 3) of the points of ``sec`` deformed by the modes, and the
-        deflections dx, dy (blade, n)."""
-        n_b = int(self.params.blade_offset.shape[0])
-        qb = q[:n_b * gen.N_MODES].reshape(n_b, gen.N_MODES)
-        # Σ_m q_bm φ_m(s) as a fused product and sum (3 modes; no dot kernel).
-        dx = jnp.sum(qb[:, :, None] * sec.phi_x[None], axis=1)
-        dy = jnp.sum(qb[:, :, None] * sec.phi_y[None], axis=1)
-        z = jnp.broadcast_to(sec.z, dx.shape)
-        return jnp.stack([sec.x0[None, :] + dx, sec.y0[None, :] + dy, z], -1), dx, dy
-
     def __call__(self, rotor, planform, azimuth, omega, q, qd):
         p = self.params
         n_b = rotor.n_blades
@@ -162,7 +151,13 @@ class FlexibleKinematics(AbstractKinematics):
         x0, v4 = gen.section_positions_and_velocities(q, qd, omega, azimuth, p, self.sections)
         a02, a23, a34, a04 = self._frames(q, azimuth)
         nb = n_b * gen.N_MODES
-        r4, dx, dy = self._deformed(q, self.sections)
+        qb = q[:nb].reshape(n_b, gen.N_MODES)
+        sec = self.sections
+        # Σ_m q_bm φ_m(s) as a fused product and sum (3 modes; no dot kernel).
+        dx = jnp.sum(qb[:, :, None] * sec.phi_x[None], axis=1)
+        dy = jnp.sum(qb[:, :, None] * sec.phi_y[None], axis=1)
+        z = jnp.broadcast_to(sec.z, dx.shape)
+        r4 = jnp.stack([sec.x0[None, :] + dx, sec.y0[None, :] + dy, z], -1)
         r3 = _mtv(a34[:, None], r4)
         r_plane = jnp.sqrt(r3[..., 0] ** 2 + r3[..., 2] ** 2)
         qt = q[nb:]
