@@ -293,10 +293,13 @@ def _rotor_acceleration(model: SimModel, state: SimState, op: Operation, cmd: Co
     return (shaft - load) / (dtr.gearbox_ratio**2 * dtr.generator_inertia)
 
 
-def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None = None):
+def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None = None, *,
+          outputs: bool = True):
     """Time derivative of the state (a SimState-shaped pytree) and the output channels.
 
-    ``cmd``: the controller's commands held over the step (free rotor only)."""
+    ``cmd``: the controller's commands held over the step (free rotor only). ``outputs``
+    (static): False returns the derivative alone, without computing the channels (the RK4
+    stages after the first)."""
     tb = model.turbine
     omega, pitch, kin, ev = aero_of(model, state, op, cmd)
     v0 = op.wind.hub_speed(state.t)
@@ -304,8 +307,8 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
                                      azimuth=kin.azimuth_b)
     d_stall = ev.stall_rate  # the stall model's rhs, from the evaluation's own polar lookup
     dtype = state.azimuth.dtype
-    loads = rotor_loads(model, kin, ev, omega)
     free = op.control is not None
+    loads = rotor_loads(model, kin, ev, omega) if (outputs or free) else None
     if free:
         omega_dot = _rotor_acceleration(model, state, op, cmd, loads["shaft_torque"])
     if model.n_dof:
@@ -324,6 +327,8 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         qd=qdd,
         rotor_speed=omega_dot if free else None,
     )
+    if not outputs:
+        return d_state
     area = jnp.pi * tb.rotor.tip_radius**2
     q_dyn = 0.5 * model.bem.rho * area * v0**2
     outputs = {
@@ -365,7 +370,9 @@ def _axpy(alpha, x, y):
 def step(model: SimModel, state: SimState, op: Operation):
     """One classical RK4 step of length ``model.dt``: ``(state, op) -> (state, (outputs, spanwise))``.
 
-    The outputs are those of the first stage, i.e. at the start of the step (time ``state.t``).
+    The outputs are those of the first stage, i.e. at the start of the step (time ``state.t``),
+    and are computed once per step: the first stage evaluates the right-hand side with the
+    output channels, the other three the state derivative alone.
     With a free rotor the controller is sampled first, with the speed measured at ``state.t``,
     and its commands are held over the step (zero-order hold).
     """
@@ -376,27 +383,26 @@ def step(model: SimModel, state: SimState, op: Operation):
         lstate = loop.measured(state.control, state.rotor_speed)
         cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(dt, state.t.dtype))
         state = dataclasses.replace(state, control=None)
+    k1, out, span = rates(model, state, op, cmd)
     if model.unroll_stages:
-        k1, out, span = rates(model, state, op, cmd)
-        k2, _, _ = rates(model, _axpy(0.5 * dt, k1, state), op, cmd)
-        k3, _, _ = rates(model, _axpy(0.5 * dt, k2, state), op, cmd)
-        k4, _, _ = rates(model, _axpy(dt, k3, state), op, cmd)
+        k2 = rates(model, _axpy(0.5 * dt, k1, state), op, cmd, outputs=False)
+        k3 = rates(model, _axpy(0.5 * dt, k2, state), op, cmd, outputs=False)
+        k4 = rates(model, _axpy(dt, k3, state), op, cmd, outputs=False)
         incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2.0 * b + 2.0 * c + d) / 6.0, k1, k2, k3, k4)
     else:
-        # The four stages as a scan over the stage coefficients: the right-hand side is traced and
-        # compiled once (the flexible model's generated equations are large).
+        # Stages 2-4 as a scan over the stage coefficients: their right-hand side (derivative
+        # only) is traced and compiled once (the flexible model's generated equations are large).
         dtype = state.azimuth.dtype
-        coef = jnp.asarray([[0.0, 1.0 / 6.0], [0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
+        coef = jnp.asarray([[0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
         zero = jax.tree_util.tree_map(jnp.zeros_like, state)
 
         def stage(carry, cw):
             k_prev, acc = carry
-            k, o, sw = rates(model, _axpy(cw[0] * dt, k_prev, state), op, cmd)
-            return (k, _axpy(cw[1], k, acc)), (o, sw)
+            k = rates(model, _axpy(cw[0] * dt, k_prev, state), op, cmd, outputs=False)
+            return (k, _axpy(cw[1], k, acc)), None
 
-        (_, incr), (outs, spans) = jax.lax.scan(stage, (zero, zero), coef)
-        out = jax.tree_util.tree_map(lambda x: x[0], outs)
-        span = jax.tree_util.tree_map(lambda x: x[0], spans)
+        acc1 = _axpy(jnp.asarray(1.0 / 6.0, dtype), k1, zero)
+        (_, incr), _ = jax.lax.scan(stage, (k1, acc1), coef)
     new = _axpy(dt, incr, state)
     new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
     if op.control is not None:
