@@ -1,14 +1,16 @@
 """Speed of the simulator: the thesis's load case 2.0 (flexible DTU 10 MW, 40 ae sections, dt 0.02 s).
 
     python benchmarks/speed.py [--json FILE] [--duration 600] [--batch 64] [--batch-duration 600]
-                               [--dtypes float64 float32] [--rigid]
+                               [--dtypes float64 float32] [--rigid] [--devices N]
 
 Writes ``{"case_2_0": {"simulated_s", "wall_s", "realtime_factor", "compile_s", "dtype"},
 "batch_64": {..., "aggregate_realtime_factor"}}`` per dtype (``"float32": {...}`` nested when
 more than one dtype is asked for). ``compile_s`` covers tracing and compiling the steady
 initialisation and one chunk of the scan; ``wall_s`` the run after compilation. The batch runs
-``--batch`` cases at wind speeds spread over 6–10 m/s, ``vmap``-ed in one call. Each dtype runs in
-its own process (JAX's float64 switch is global). The JSON records the device.
+``--batch`` cases at wind speeds spread over 6–10 m/s, ``vmap``-ed in one call
+(:func:`harpy_jax.sim.simulate.batch_runner`); ``--devices N`` splits it over N host devices (one
+part per core; the single case runs on one device either way). Each dtype runs in its own process
+(JAX's float64 switch and the host-device count are global). The JSON records the device.
 """
 
 from __future__ import annotations
@@ -25,17 +27,22 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: bool, chunk: int) -> dict:
+def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: bool, chunk: int,
+         devices: int = 1) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", dtype == "float64")
+    if devices > 1:
+        from harpy_jax.sim.simulate import host_devices
+
+        host_devices(devices)  # before the first computation
     import equinox as eqx
     import jax.numpy as jnp
 
     import harpy_jax as hj
     from harpy_jax.sim.case import thesis_case
     from harpy_jax.sim.model import initial_state
-    from harpy_jax.sim.simulate import build, run
+    from harpy_jax.sim.simulate import batch_runner, build, run
 
     turbine = hj.load_turbine("dtu_10mw")
     case = thesis_case("2.0", duration=duration, flexible=not rigid)
@@ -80,17 +87,15 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
         ops = jax.vmap(lambda u: eqx.tree_at(lambda o: o.wind.speed, op, u))(speeds)
         n_b = max(1, int(round(batch_duration / case.dt / chunk)))
 
-        @eqx.filter_jit
-        def binit(model, ops):
-            return jax.vmap(lambda o: initial_state(model, o))(ops)
+        def one_init(model, o):
+            return initial_state(model, o)
 
-        @eqx.filter_jit
-        def badvance(model, states, ops):
-            def one(s, o):
-                s2, outs, _ = run(model, s, o, chunk)
-                return s2, outs["aero_power"][-1]
+        def one_advance(model, s, o):
+            s2, outs, _ = run(model, s, o, chunk)
+            return s2, outs["aero_power"][-1]
 
-            return jax.vmap(one)(states, ops)
+        binit = batch_runner(one_init, devices=devices)
+        badvance = batch_runner(one_advance, devices=devices)
 
         t0 = time.perf_counter()
         bs = binit(model, ops)
@@ -106,6 +111,7 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
         out[f"batch_{batch}"] = {"simulated_s": bsim, "wall_s": bwall, "realtime_factor": bsim / bwall,
                                  "aggregate_realtime_factor": batch * bsim / bwall,
                                  "compile_s": bcompile - bwall / n_b, "dtype": dtype, "batch": batch,
+                                 "devices": devices,
                                  "all_finite": bool(jnp.all(jnp.isfinite(bp)))}
     out["device"] = str(jax.devices()[0]) + f" ({jax.devices()[0].platform}); cpu_count={os.cpu_count()}"
     return out
@@ -120,16 +126,18 @@ def main(argv=None) -> int:
     p.add_argument("--dtypes", nargs="+", default=["float64", "float32"])
     p.add_argument("--rigid", action="store_true", help="the rigid turbine instead of case 2.0's flexible one")
     p.add_argument("--chunk", type=int, default=500, help="steps per compiled scan call")
+    p.add_argument("--devices", type=int, default=1,
+                   help="split the batch over this many host devices (cores); 1: one vmapped computation")
     p.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a._child:
-        res = _one(a._child, a.duration, a.batch, a.batch_duration, a.rigid, a.chunk)
+        res = _one(a._child, a.duration, a.batch, a.batch_duration, a.rigid, a.chunk, a.devices)
         print("RESULT " + json.dumps(res))
         return 0
     results = {}
     for dt in a.dtypes:
         cmd = [sys.executable, __file__, "--_child", dt, "--duration", str(a.duration), "--batch", str(a.batch),
-               "--batch-duration", str(a.batch_duration), "--chunk", str(a.chunk)] + (["--rigid"] if a.rigid else [])
+               "--batch-duration", str(a.batch_duration), "--chunk", str(a.chunk), "--devices", str(a.devices)] + (["--rigid"] if a.rigid else [])
         proc = subprocess.run(cmd, capture_output=True, text=True)
         line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
         if proc.returncode or not line:

@@ -2,13 +2,15 @@
 
     python experiments/002_load_case_2_1.py [--json FILE] [--seeds 6] [--duration 1000]
         [--discard 400] [--dt 0.02] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
+        [--devices N]
 
 Boxes: harpy_jax.wind.mann with the thesis's parameters (L = 33.6 m, Γ = 3.9, αε^{2/3} = 0.124),
 nx × nyz × nyz points, dx = u·T/nx, dy = dz = 6 m (a 186 m square over the 178 m rotor), one
 jax.random key per seed. The simulation is thesis case 2.0 (flexible, tilt 5°, cone 2.5°,
 shear 0.2, Ω = 0.673 rad/s) with its steady wind replaced by
 :class:`harpy_jax.wind.TurbulentWind`; ``harpy_jax.sim.simulate.run`` is vmapped over the boxes
-and run in one call. DELs over the last ``duration − discard`` s: blade-root moments with the
+and run in one call (:func:`harpy_jax.sim.simulate.batch_runner`; ``--devices N``: the seeds split
+over N host devices, one part per core). DELs over the last ``duration − discard`` s: blade-root moments with the
 thesis's table-58 convention (SWT amplitudes, m = 10, N_ref = 1e5; harpy_jax.fatigue), pooled
 over the seeds (blade 1, the thesis's blade 0), and per seed; 1-Hz DELs (m = 4) of the
 shaft torque and the tower-top tilt and yaw moments; wall and compile time, peak memory
@@ -42,6 +44,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from harpy_jax import fatigue  # noqa: E402
+from harpy_jax.sim.simulate import batch_runner  # noqa: E402
 from harpy_jax.wind import TurbulentWind, WindBox  # noqa: E402
 from harpy_jax.wind.mann import mann_box  # noqa: E402
 
@@ -128,10 +131,16 @@ def main(argv=None) -> int:
     p.add_argument("--nx", type=int, default=8192)
     p.add_argument("--nyz", type=int, default=32)
     p.add_argument("--rigid", action="store_true", help="rigid structure (smoke tests)")
+    p.add_argument("--devices", type=int, default=1,
+                   help="split the seeds over this many host devices (cores); 1: one vmapped computation")
     p.add_argument("--grad-duration", type=float, default=0.0,
                    help="also d(M_y,eq)/d(chord scale), AD vs FD, on one seed of this length "
                         "[s] (0: skip); first half discarded")
     a = p.parse_args(argv)
+    if a.devices > 1:
+        from harpy_jax.sim.simulate import host_devices
+
+        host_devices(a.devices)  # before the first computation
 
     u = 8.0
     turbine, case, model, op = setup(a.duration, a.dt, a.rigid)
@@ -146,12 +155,12 @@ def main(argv=None) -> int:
     box_s = time.perf_counter() - t0
 
     one = make_runner(model, op, case.n_steps, dx, dyz, u, hub_h)
-    f = jax.jit(jax.vmap(lambda b: one(b, jnp.asarray(1.0))))
+    f = batch_runner(lambda scale, b: one(b, scale), devices=a.devices)
     t0 = time.perf_counter()
-    compiled = f.lower(boxes).compile()
+    compiled = f.compile(jnp.asarray(1.0), boxes)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    outs = jax.block_until_ready(compiled(boxes))  # (seeds, steps, ...)
+    outs = jax.block_until_ready(compiled(jnp.asarray(1.0), boxes))  # (seeds, steps, ...)
     wall_s = time.perf_counter() - t0
     rss = peak_rss_mb()
 
@@ -195,7 +204,7 @@ def main(argv=None) -> int:
                             "tilt_moment, yaw_moment): no gravity or inertia of the rotor",
         "means_Nm": {k: float(np.mean(v)) for k, v in sig.items()},
         "per_seed": per_seed, "wall_s": wall_s, "compile_s": compile_s, "box_gen_s": box_s,
-        "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss,
+        "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices,
         "backend": jax.default_backend(),
     }
     if a.grad_duration > 0:

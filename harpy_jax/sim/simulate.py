@@ -9,6 +9,8 @@
   function, a tqdm bar for long runs), stops at the first non-finite output and returns a
   :class:`SimResult` with named channels and units. :func:`iter_simulate` yields the chunks so a
   caller (``harpy run``) can write what was computed before a failure propagates.
+* :func:`batch_runner` runs a function of one case over a batch of cases (``vmap``), optionally
+  split over several devices (the host's cores: :func:`host_devices`).
 """
 
 from __future__ import annotations
@@ -193,6 +195,95 @@ def run(model: SimModel, state: SimState, op: Operation, n_steps: int, snap_step
 
     (state, buf), outs = jax.lax.scan(body, (state, buf0), jnp.arange(n_steps, dtype=jnp.int32))
     return state, outs, buf
+
+
+def host_devices(n: int) -> None:
+    """Make the CPU backend expose ``n`` host devices (JAX's ``jax_num_cpu_devices``, the same as
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=n``), so that :func:`batch_runner` can
+    split a batch over the cores. Call before JAX's backend is first used (before any array is
+    made); raises RuntimeError if it was already started with fewer devices."""
+    if n < 1:
+        raise ValueError(f"host_devices: n must be >= 1, got {n}")
+    try:
+        jax.config.update("jax_num_cpu_devices", int(n))
+    except RuntimeError as err:
+        if len(jax.devices("cpu")) < n:
+            raise RuntimeError(
+                f"host_devices({n}): JAX's CPU backend is already started with {len(jax.devices('cpu'))} "
+                "device(s); call host_devices (or set XLA_FLAGS=--xla_force_host_platform_device_count="
+                f"{n}) before the first JAX computation") from err
+
+
+def batch_runner(fn, devices: int | None = None):
+    """``call(shared, *batch)``: ``fn(shared, *case)`` ``vmap``-ed over the leading axis of every
+    leaf of ``batch`` (one case a row), jit-compiled; ``shared`` (e.g. the :class:`SimModel`) is
+    the same for every case.
+
+    ``devices``: None or 1 runs the batch on one device, as one vmapped computation. N > 1
+    splits the batch over the first N devices (``jax.shard_map`` over a one-axis mesh, the shared
+    arguments replicated; no communication between the parts): on a CPU those are host devices
+    (:func:`host_devices`), one part per core, since XLA runs one small-kernel computation on one
+    core. A batch whose size is not a multiple of N is padded with copies of its last case, which
+    are cut from the results. The results are those of the unsplit vmapped run.
+    ``call.compile(shared, *batch)`` compiles without running (for timing the compile) and
+    returns the compiled ``call`` for arguments of those shapes.
+    """
+    n_dev = 1 if devices is None else int(devices)
+    if n_dev < 1:
+        raise ValueError(f"batch_runner: devices must be None or >= 1, got {devices}")
+    mesh = None
+    if n_dev > 1:
+        devs = jax.devices()
+        if len(devs) < n_dev:
+            raise ValueError(
+                f"batch_runner: {n_dev} devices asked for, {len(devs)} available ({devs[0].platform}); on a "
+                f"CPU call harpy_jax.sim.simulate.host_devices({n_dev}) before the first JAX computation")
+        mesh = jax.sharding.Mesh(np.asarray(devs[:n_dev]), ("batch",))
+
+    @eqx.filter_jit
+    def apply(shared, batch):
+        dyn, static = eqx.partition(shared, eqx.is_array)
+
+        def local(dyn, batch):
+            sh = eqx.combine(dyn, static)
+            return jax.vmap(lambda case: fn(sh, *case))(batch)
+
+        if mesh is None:
+            return local(dyn, batch)
+        P = jax.sharding.PartitionSpec
+        # check_vma off: the per-device body has no collectives, and the simulator's scans start
+        # from unbatched carries (zero buffers) that the varying-axis check would reject.
+        return jax.shard_map(local, mesh=mesh, in_specs=(P(), P("batch")), out_specs=P("batch"),
+                             check_vma=False)(dyn, batch)
+
+    def _pad(batch):
+        sizes = {x.shape[0] for x in jax.tree_util.tree_leaves(batch)}
+        if len(sizes) != 1:
+            raise ValueError(f"batch_runner: the batch's leaves have different leading sizes {sorted(sizes)}")
+        (n,) = sizes
+        pad = (-n) % n_dev
+        if pad:
+            batch = jax.tree_util.tree_map(
+                lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), batch)
+        return n, pad, batch
+
+    def call(shared, *batch):
+        n, pad, batch = _pad(batch)
+        out = apply(shared, batch)
+        return jax.tree_util.tree_map(lambda x: x[:n], out) if pad else out
+
+    def compile_(shared, *batch):
+        compiled = apply.lower(shared, _pad(batch)[2]).compile()
+
+        def run_compiled(shared, *batch):
+            n, pad, batch = _pad(batch)
+            out = compiled(shared, batch)
+            return jax.tree_util.tree_map(lambda x: x[:n], out) if pad else out
+
+        return run_compiled
+
+    call.compile = compile_
+    return call
 
 
 @eqx.filter_jit
