@@ -79,13 +79,13 @@ def campbell_model(turbine, *, dt: float = 0.02, damping_ratio: float = 0.005, g
     from ..sim.case import Case
     from ..sim.model import SimModel
     from ..sim.simulate import bem_options
-    from ..sim.structure import FlexibleKinematics
+    from ..sim.structure import flexible_kinematics, with_structure
 
     bad = [g for g in lock if g not in LOCK_GROUPS]
     if bad:
         raise InputError("campbell_model", "lock", f"groups from {LOCK_GROUPS}", bad)
     omega = float(turbine.controller.rated_rotor_speed) if lock_omega is None else float(lock_omega)
-    kin = _flexible_kinematics(turbine, dt, damping_ratio, omega)
+    kin, _ = flexible_kinematics(turbine, dt, damping_ratio=damping_ratio, omega=omega)
     n_b = turbine.rotor.n_blades
     nb = n_b * gen.N_MODES
     names = [f"blade{b}_mode{i}" for b in range(n_b) for i in range(gen.N_MODES)] + list(gen.TOWER_DOFS)
@@ -99,42 +99,11 @@ def campbell_model(turbine, *, dt: float = 0.02, damping_ratio: float = 0.005, g
     params = kin.params
     if not gravity:
         params = eqx.tree_at(lambda p: p.gravity, params, jnp.zeros_like(params.gravity))
-    damping = kin.damping if damping_ratio else jnp.zeros_like(kin.damping)
-    kin = FlexibleKinematics(params=params, integrals=kin.integrals, sections=kin.sections, damping=damping,
-                             active=tuple(active))
+    kin = with_structure(kin, params=params, active=tuple(active))
     case = Case(dynamic_inflow=dynamic_inflow, dynamic_stall=dynamic_stall, inflow_model=inflow_model)
     model = SimModel(turbine=turbine, polars=eqx.filter_jit(section_polars)(turbine.polars, turbine.planform.rel_thickness),
                      bem=bem_options(case), kinematics=kin, dt=dt, unroll_stages=False)
     return model, names
-
-
-def _flexible_kinematics(turbine, dt, damping_ratio, omega, max_omega_dt=1.0):
-    """:func:`harpy_jax.sim.structure.flexible_kinematics` with the matrices jit-compiled.
-
-    The same model (modes from :func:`~harpy_jax.sim.structure.structural_inputs`, the blade
-    offsets 2π b / B, the DOFs with √(K_ii/M_ii) dt > ``max_omega_dt`` locked, diagonal damping
-    2 ζ ω_i M_ii); the simulator's builder evaluates the generated matrices op by op, which takes
-    a minute on a loaded 2-core machine, the compiled call a few seconds.
-    """
-    from ..sim.structure import FlexibleKinematics, structural_inputs
-    from ..structure.params import StructuralParams
-
-    integrals, sections, _ = structural_inputs(turbine)
-    params = StructuralParams.from_turbine(turbine)
-    n_b = turbine.rotor.n_blades
-    dtype = jnp.result_type(turbine.planform.span)
-    params = eqx.tree_at(lambda p: p.blade_offset, params,
-                         jnp.asarray([2.0 * math.pi * b / n_b for b in range(n_b)], dtype))
-    n = gen.N_MODES * n_b + len(gen.TOWER_DOFS)
-    q0 = jnp.zeros((n,), dtype)
-    m, _, k, _ = jax.jit(gen.system_matrices)(q0, q0, jnp.asarray(omega, dtype), jnp.asarray(0.0, dtype),
-                                             jnp.asarray(0.0, dtype), params, integrals)
-    m_d, k_d = np.diag(np.asarray(m)), np.diag(np.asarray(k))
-    w = np.sqrt(np.maximum(k_d, 0.0) / m_d)
-    active = tuple(int(i) for i in np.nonzero(w * dt <= max_omega_dt)[0])
-    damping = jnp.asarray(2.0 * damping_ratio * w * m_d, dtype)
-    return FlexibleKinematics(params=params, integrals=integrals, sections=sections, damping=damping,
-                              active=active)
 
 
 def operation(model, rotor_speed, wind_speed, pitch):

@@ -195,13 +195,19 @@ class FlexibleKinematics(AbstractKinematics):
         return zero.at[idx].set(q_a)
 
 
+_system_matrices = eqx.filter_jit(gen.system_matrices)
+_coefficients = eqx.filter_jit(gen.coefficients)
+
+
 def flexible_kinematics(turbine: Turbine, dt: float, *, damping_ratio: float = 0.005,
                         omega: float = 0.0, max_omega_dt: float = 1.0) -> tuple[FlexibleKinematics, str]:
     """Build :class:`FlexibleKinematics` for ``turbine`` (host side, once per model).
 
     DOFs with √(K_ii/M_ii) · dt > ``max_omega_dt`` at rotor speed ``omega`` are locked (RK4 is
-    stable to ω dt ≈ 2.8; 1 keeps it accurate). Returns the model and a note naming the mode
-    source and the locked DOFs.
+    stable to ω dt ≈ 2.8; 1 keeps it accurate); the added damping is 2 ζ ω_i M_ii with ζ =
+    ``damping_ratio``. The generated matrices and coefficient arrays are evaluated jit-compiled
+    (op by op they take a minute on a loaded 2-core machine). Returns the model and a note naming
+    the mode source and the locked DOFs.
     """
     integrals, sections, source = structural_inputs(turbine)
     params = StructuralParams.from_turbine(turbine)
@@ -211,8 +217,8 @@ def flexible_kinematics(turbine: Turbine, dt: float, *, damping_ratio: float = 0
                          jnp.asarray([2.0 * math.pi * b / n_b for b in range(n_b)], dtype))
     n = gen.N_MODES * n_b + len(gen.TOWER_DOFS)
     q0 = jnp.zeros((n,), dtype)
-    m, _, k, _ = gen.system_matrices(q0, q0, jnp.asarray(omega, dtype), jnp.asarray(0.0, dtype),
-                                     jnp.asarray(0.0, dtype), params, integrals)
+    m, _, k, _ = _system_matrices(q0, q0, jnp.asarray(omega, dtype), jnp.asarray(0.0, dtype),
+                                  jnp.asarray(0.0, dtype), params, integrals)
     m_d, k_d = np.diag(np.asarray(m)), np.diag(np.asarray(k))
     w = np.sqrt(np.maximum(k_d, 0.0) / m_d)
     active = tuple(int(i) for i in np.nonzero(w * dt <= max_omega_dt)[0])
@@ -220,7 +226,18 @@ def flexible_kinematics(turbine: Turbine, dt: float, *, damping_ratio: float = 0
     names = [f"blade{b}_mode{i}" for b in range(n_b) for i in range(gen.N_MODES)] + list(gen.TOWER_DOFS)
     locked = [names[i] for i in range(n) if i not in active]
     note = f"modes: {source}; locked DOFs: {', '.join(locked) or 'none'}"
-    coefficients = gen.coefficients(params, integrals)
     aero_weights = jnp.asarray((sections.basis() * sections.weights[None, :]).T, dtype)
-    return FlexibleKinematics(params=params, integrals=integrals, sections=sections, damping=damping,
-                              active=active, coefficients=coefficients, aero_weights=aero_weights), note
+    kin = FlexibleKinematics(params=params, integrals=integrals, sections=sections, damping=damping,
+                             active=active, coefficients=None, aero_weights=aero_weights)
+    return with_structure(kin), note
+
+
+def with_structure(kin: FlexibleKinematics, *, params: StructuralParams | None = None,
+                   active: tuple[int, ...] | None = None) -> FlexibleKinematics:
+    """``kin`` with other structural constants and/or active DOFs, its precomputed coefficient
+    arrays (re)computed for the params (jit-compiled)."""
+    params = kin.params if params is None else params
+    active = kin.active if active is None else tuple(int(i) for i in active)
+    return FlexibleKinematics(params=params, integrals=kin.integrals, sections=kin.sections, damping=kin.damping,
+                              active=active, coefficients=_coefficients(params, kin.integrals),
+                              aero_weights=kin.aero_weights)
