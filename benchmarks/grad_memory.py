@@ -51,7 +51,7 @@ def child(args):
     model, _ = build(tb, case)
     plant = Plant.make(model, appendix_d_controller(tb))
     cases = turbulent_cases(tb, [16.0], [7], duration=args.duration, dt=args.dt, spinup=10.0, ny=16, nz=16,
-                            checkpoint=args.checkpoint, segment=args.segment or None, engine=args.engine)
+                            checkpoint=args.checkpoint, segment=args.segment or None)
     params, static = eqx.partition(plant, filter_spec(plant, lambda p: (p.controller.pitch_kp, p.controller.pitch_ki)))
 
     def terms(p, c):
@@ -86,7 +86,6 @@ def main(argv=None):
     p.add_argument("--checkpoint", default="segments", choices=("none", "segments", "recursive"))
     p.add_argument("--segment", type=int, default=0)
     p.add_argument("--modes", default="fwd,vg")
-    p.add_argument("--engine", default="sim", choices=("sim", "lagged"))
     p.add_argument("--child", default=None, choices=("fwd", "vg"))
     args = p.parse_args(argv)
     if args.child:
@@ -95,7 +94,7 @@ def main(argv=None):
     results = {}
     for mode in args.modes.split(","):
         cmd = [sys.executable, __file__, "--child", mode, "--duration", str(args.duration), "--dt", str(args.dt),
-               "--sections", str(args.sections), "--checkpoint", args.checkpoint, "--segment", str(args.segment), "--engine", args.engine]
+               "--sections", str(args.sections), "--checkpoint", args.checkpoint, "--segment", str(args.segment)]
         if args.rigid:
             cmd.append("--rigid")
         t0 = time.perf_counter()
@@ -115,7 +114,7 @@ def main(argv=None):
         results["within_5x"] = results["vg_over_fwd"] <= 5.0
     results["config"] = {"duration_s": args.duration, "dt": args.dt, "sections": args.sections,
                          "flexible": not args.rigid, "closed_loop": True, "turbulent": True,
-                         "checkpoint": args.checkpoint, "segment": args.segment or "sqrt(n)", "engine": args.engine,
+                         "checkpoint": args.checkpoint, "segment": args.segment or "sqrt(n)",
                          "load_avg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     print(json.dumps({k: v for k, v in results.items() if k not in ("fwd", "vg")}, indent=1))
     if args.json:

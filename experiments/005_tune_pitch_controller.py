@@ -90,8 +90,6 @@ def main(argv=None):
     ap.add_argument("--sections", type=int, default=9)
     ap.add_argument("--ny", type=int, default=8)
     ap.add_argument("--rigid", action="store_true")
-    ap.add_argument("--engine", default="sim", choices=("sim", "lagged"),
-                    help="closed loop: the simulator's free rotor (sim) or harpy_jax.tune's lagged-Ω̇ loop")
     ap.add_argument("--train", type=int, default=8)
     ap.add_argument("--heldout", type=int, default=8)
     ap.add_argument("--iters", type=int, default=20)
@@ -106,7 +104,7 @@ def main(argv=None):
     case = hj.thesis_case("1.4", duration=args.duration, dt=args.dt, flexible=not args.rigid, rotor_speed=om_r)
     model, _ = build(tb, case)
     plant = Plant.make(model, appendix_d_controller(tb))
-    kw = dict(duration=args.duration, dt=args.dt, spinup=args.spinup, ny=args.ny, nz=args.ny, engine=args.engine)
+    kw = dict(duration=args.duration, dt=args.dt, spinup=args.spinup, ny=args.ny, nz=args.ny)
     tr_seeds = list(range(1, args.train + 1))
     ho_seeds = list(range(101, 101 + args.heldout))
     speeds = lambda seeds: [SPEEDS[i % len(SPEEDS)] for i in range(len(seeds))]  # noqa: E731
@@ -197,7 +195,7 @@ def main(argv=None):
     out["config"] = {
         "speeds_m_s": list(SPEEDS), "train_seeds": tr_seeds, "heldout_seeds": ho_seeds, "duration_s": args.duration,
         "spinup_s": args.spinup, "dt": args.dt, "sections": args.sections, "flexible": not args.rigid,
-        "box_points": [args.ny, args.ny], "engine": args.engine, "iterations": args.iters, "lr": args.lr, "tuned": list(NAMES),
+        "box_points": [args.ny, args.ny], "iterations": args.iters, "lr": args.lr, "tuned": list(NAMES),
         "objective": "DEL_My/base + DEL_tower/base + speed_penalty/base, energy >= 0.995 base (penalty rho 1e4)",
         "grad_wall_s": grad_wall, "nm_wall_s": nm_wall, "total_wall_s": time.perf_counter() - t_start,
         "nelder_mead_message": str(nm.message),

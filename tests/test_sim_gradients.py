@@ -38,7 +38,7 @@ REL = 1e-4
 # machine): all are marked slow; run them with ``-m slow``.
 
 
-def _cases(tb, speed, omega, pitch, n_steps, *, closed_loop=False, ramp=None, engine="sim"):
+def _cases(tb, speed, omega, pitch, n_steps, *, closed_loop=False, ramp=None):
     """One case; ``ramp = (t1, v1)``: the hub wind goes linearly from ``speed`` at 0 to v1 at t1."""
     f = lambda v: jnp.asarray([v], jnp.float64)  # noqa: E731
     if ramp is None:
@@ -46,8 +46,7 @@ def _cases(tb, speed, omega, pitch, n_steps, *, closed_loop=False, ramp=None, en
     else:
         sched = Schedule(time=jnp.asarray([[0.0, ramp[0]]]), value=jnp.asarray([[speed, ramp[1]]]))
         wind = ScheduledShear(speed=sched, ref_height=f(float(tb.rotor.hub_height)), exponent=f(0.2), yaw=f(0.0))
-    return Cases(wind=wind, rotor_speed=f(omega), pitch=f(pitch), n_steps=n_steps, closed_loop=closed_loop,
-                 engine=engine)
+    return Cases(wind=wind, rotor_speed=f(omega), pitch=f(pitch), n_steps=n_steps, closed_loop=closed_loop)
 
 
 def central_fd(f, x, h):
@@ -118,18 +117,13 @@ def _controller_f(tb, model, cases, names):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", ["sim", "lagged"])
-def test_controller_gain_gradients_closed_loop(engine):
-    """Pitch K_P, K_I, torque K_P and K: closed loop above rated in a sheared wind (1.5 s).
-    "sim": the simulator's free rotor from its steady operating point, the wind ramping 14 → 16 m/s;
-    "lagged": this package's loop started 3 % fast at a pitch below the steady one."""
+def test_controller_gain_gradients_closed_loop():
+    """Pitch K_P, K_I, torque K_P and K: closed loop above rated in a sheared wind (1.5 s), the
+    simulator's free rotor from its steady operating point, the wind ramping 14 → 16 m/s."""
     tb = with_sections(hj.load_turbine("dtu_10mw"), 5)
     model, _ = build(tb, hj.thesis_case("1.4", duration=1.0, flexible=False, dt=0.05))
     om_r = float(tb.controller.rated_rotor_speed)
-    if engine == "sim":
-        cases = _cases(tb, 14.0, om_r, 0.0, 30, closed_loop=True, ramp=(1.5, 16.0))
-    else:
-        cases = _cases(tb, 14.0, 1.03 * om_r, math.radians(7.0), 30, closed_loop=True, engine="lagged")
+    cases = _cases(tb, 14.0, om_r, 0.0, 30, closed_loop=True, ramp=(1.5, 16.0))
     names = ["pitch_kp", "pitch_ki", "torque_kp", "optimal_mode_gain"]
     f = _controller_f(tb, model, cases, names)
     x0 = jnp.ones(len(names))
@@ -146,19 +140,14 @@ def test_controller_gain_gradients_closed_loop(engine):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", ["sim", "lagged"])
-def test_gradients_finite_across_region_switches(engine):
+def test_gradients_finite_across_region_switches():
     """The torque loop saturates and the pitch loop takes over within the run; every gain's
-    gradient is finite. "lagged": 13 m/s with the rotor started 7 % slow at pitch 0; "sim": the
-    simulator's free rotor from its steady point at 10.5 m/s (below rated) in a wind ramping to
-    15 m/s in 2 s."""
+    gradient is finite: the simulator's free rotor from its steady point at 10.5 m/s (below
+    rated) in a wind ramping to 15 m/s in 2 s."""
     tb = with_sections(hj.load_turbine("dtu_10mw"), 5)
     model, _ = build(tb, hj.thesis_case("1.0", duration=1.0, flexible=False, dt=0.05))
     om_r = float(tb.controller.rated_rotor_speed)
-    if engine == "sim":
-        cases = _cases(tb, 10.5, om_r, 0.0, 60, closed_loop=True, ramp=(2.0, 15.0))
-    else:
-        cases = _cases(tb, 13.0, 0.93 * om_r, 0.0, 60, closed_loop=True, engine="lagged")
+    cases = _cases(tb, 10.5, om_r, 0.0, 60, closed_loop=True, ramp=(2.0, 15.0))
     names = ["pitch_kp", "pitch_ki", "torque_kp", "torque_ki", "optimal_mode_gain", "inv_k1", "speed_shift"]
     f = _controller_f(tb, model, cases, names)
     g = jax.jit(jax.grad(f))(jnp.ones(len(names)))
@@ -169,8 +158,7 @@ def test_gradients_finite_across_region_switches(engine):
     pitch = np.asarray(out["pitch"][0])
     om = np.asarray(out["rotor_speed"][0])
     assert pitch[0] < math.radians(0.2) and pitch.max() > math.radians(1.0)
-    if engine == "lagged":
-        assert om.min() < om_r < om.max()
+    assert np.all(np.isfinite(om))
 
 
 @pytest.mark.slow

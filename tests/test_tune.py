@@ -137,28 +137,6 @@ def test_checkpointed_loop_equals_plain_scan(tiny, mode):
 
 
 @pytest.mark.slow
-def test_lagged_closed_loop_follows_the_drivetrain_balance(tiny):
-    """This package's closed loop ("lagged" engine), started off equilibrium: the first step's
-    mean acceleration equals (Q − n_g Q_G/η)/(I_R + n_g² I_G) (3.101, D.16) to RK4's accuracy."""
-    tb, model = tiny
-    ctrl = appendix_d_controller(tb)
-    plant = Plant.make(model, ctrl)
-    cases = steady_cases(tb, [8.0], 0.70, 0.0, 20, closed_loop=True, engine="lagged")
-    out = eqx.filter_jit(simulate_cases)(plant, cases)
-    om = np.asarray(out["rotor_speed"][0])
-    q_aero = np.asarray(out["shaft_torque"][0])
-    q_gen = np.asarray(out["generator_torque"][0]) * float(tb.drivetrain.gearbox_ratio) / float(tb.drivetrain.efficiency)
-    assert np.all(np.isfinite(om))
-    from harpy_jax.control.drivetrain import equivalent_inertia, rotor_inertia
-
-    inertia = float(equivalent_inertia(rotor_inertia(tb), tb.drivetrain))
-    # RK4's mean acceleration over the first step against the drivetrain balance at its start
-    dom = (om[1] - om[0]) / model.dt
-    expected = (q_aero[0] - q_gen[0]) / inertia
-    assert dom == pytest.approx(expected, rel=0.02)
-
-
-@pytest.mark.slow
 def test_objective_value_and_gradient_finite(tiny):
     tb, model = tiny
     plant = Plant.make(model, appendix_d_controller(tb))

@@ -2,7 +2,7 @@
 
 * :mod:`~harpy_jax.tune.plant` — :class:`Plant` (model, controller, design factors), filter specs,
   :func:`realise`.
-* :mod:`~harpy_jax.tune.loop` — the closed-loop step and the checkpointed time loop.
+* :mod:`~harpy_jax.tune.loop` — the simulator's step in the tuning interface and the checkpointed time loop.
 * :mod:`~harpy_jax.tune.objective` — :class:`Cases`, the terms, :class:`ObjectiveSpec`,
   :func:`make_objective` (``objective(params, static, cases)``).
 * :mod:`~harpy_jax.tune.cases` — turbulent seeds and the appendix-D baseline controller.
@@ -10,12 +10,12 @@
   ``harpy tune TUNE.toml``.
 """
 
-from .loop import CHECKPOINTS, LoopState, closed_loop_step, prescribed_step, run_reduced
+from .loop import CHECKPOINTS, LoopState, free_rotor_step, prescribed_step, run_reduced
 from .objective import TERMS, Cases, Constraint, ObjectiveSpec, evaluate_terms, make_objective, simulate_cases
 from .plant import Design, Plant, design_turbine, filter_spec, realise
 
 __all__ = [
     "CHECKPOINTS", "Cases", "Constraint", "Design", "LoopState", "ObjectiveSpec", "Plant", "TERMS",
-    "closed_loop_step", "design_turbine", "evaluate_terms", "filter_spec", "make_objective",
+    "design_turbine", "free_rotor_step", "evaluate_terms", "filter_spec", "make_objective",
     "prescribed_step", "realise", "run_reduced", "simulate_cases",
 ]

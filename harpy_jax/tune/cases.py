@@ -72,7 +72,7 @@ def rated_pitch(turbine, speeds, n_iter: int = 30) -> np.ndarray:
 def turbulent_cases(turbine, speeds, seeds, *, duration: float, dt: float, spinup: float = 0.0,
                     i_ref: float = 0.14, box_dx: float | None = None, ny: int = 16, nz: int = 16,
                     closed_loop: bool = True, checkpoint: str = "segments", segment=None,
-                    shear_exponent: float = 0.2, engine: str = "sim") -> Cases:
+                    shear_exponent: float = 0.2) -> Cases:
     """One case per (speed, seed) pair: ``speeds`` and ``seeds`` of equal length (host lists).
 
     The boxes span the rotor (ny × nz points over 1.1 D) and share one grid: long enough for
@@ -112,7 +112,7 @@ def turbulent_cases(turbine, speeds, seeds, *, duration: float, dt: float, spinu
     return Cases(
         wind=wind, rotor_speed=jnp.full((n,), float(c.rated_rotor_speed), dtype), pitch=jnp.asarray(pitch, dtype),
         n_steps=int(round(duration / dt)), spinup_steps=int(round(spinup / dt)), closed_loop=closed_loop,
-        checkpoint=checkpoint, segment=segment, engine=engine,
+        checkpoint=checkpoint, segment=segment,
     )
 
 

@@ -43,11 +43,10 @@ Wrong keys, types and values raise :class:`harpy_jax.InputError` naming the file
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._errors import InputError
+from .._errors import InputError, check_keys, read_toml
 from .objective import CHECKPOINT_MODES, TERMS
 
 _KEYS = {
@@ -104,22 +103,8 @@ def _num(path, key, v, *, integer=False, positive=False):
 
 def read_tune_config(path) -> TuneConfig:
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError as err:
-        raise InputError(path, "(file)", "an existing TOML file") from err
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(path, "(syntax)", f"valid TOML ({err})") from err
-    for k in data:
-        if k not in _KEYS[""]:
-            raise InputError(path, k, f"one of {sorted(_KEYS[''])}", k)
-    for sec in ("wind", "params", "objective", "optimizer"):
-        if sec in data:
-            if not isinstance(data[sec], dict):
-                raise InputError(path, sec, f"a table [{sec}]", data[sec])
-            for k in data[sec]:
-                if k not in _KEYS[sec]:
-                    raise InputError(path, f"{sec}.{k}", f"one of {sorted(_KEYS[sec])}", k)
+    data = read_toml(path)
+    check_keys(path, data, _KEYS)
     cfg = TuneConfig()
     for k in ("name", "turbine", "out"):
         if k in data:

@@ -2,22 +2,14 @@
 
 The simulator's own loop (:func:`harpy_jax.sim.simulate.run`) records every channel at every step
 and, differentiated in reverse mode, keeps every step's residuals: memory grows with the run
-(≈ 0.3 MB per step for the flexible DTU 10 MW, so 30 000 steps do not fit). This module is the
-tuning engine's own loop over the simulator's pure right-hand side
-:func:`harpy_jax.sim.model.rates` (harpy_jax/sim/ is not changed):
+(≈ 0.3 MB per step for the flexible DTU 10 MW, so 30 000 steps do not fit). This module wraps the
+simulator's own step (:func:`harpy_jax.sim.model.step`) in a loop that keeps only what the
+objective reads:
 
-* :func:`closed_loop_step` — one RK4 step of the simulator's state *plus the rotor speed* Ω, with
-  a sampled controller (:class:`harpy_jax.control.FreeRotor`, zero-order hold of generator torque
-  and pitch over the step) and the rigid drivetrain dΩ/dt = (Q − n_g Q_G/η)/(I_R + n_g² I_G)
-  (thesis 3.101, D.16). Inside each RK4 stage the simulator sees a prescribed rotor speed equal
-  to the stage's Ω (and the held pitch), so :func:`~harpy_jax.sim.model.rates` gives the
-  structural, aerodynamic and azimuth rates unchanged and its shaft torque drives dΩ/dt. The
-  flexible structure's Ω̇ input is the drivetrain acceleration of the previous step (lagged one
-  step: the generated equations need Ω̇ before the aerodynamic torque of the same stage is known;
-  the inertial coupling of Ω̇ is small, |Ω̇| ≲ 0.01 rad/s² in closed loop).
-* :func:`free_rotor_step` — the simulator's own free-rotor step (``Operation.control``, merged from
-  the ``sim`` engineer after the first version of this module): the default closed-loop engine
-  (``Cases.engine = "sim"``); :func:`closed_loop_step` is kept as ``engine = "lagged"``.
+* :func:`free_rotor_step` — the simulator's own free-rotor step (``Operation.control``: the
+  controller sampled once per step, Ω and ψ in the same RK4 step, the two-mass drivetrain when
+  θ_sy is active), wrapped to this module's interface. (An earlier loop of this package with Ω̇
+  lagged one step, ``engine = "lagged"``, duplicated it and is retired.)
 * :func:`prescribed_step` — the simulator's own :func:`~harpy_jax.sim.model.step` (prescribed Ω
   and pitch schedules), wrapped to the same interface.
 * :func:`run_reduced` — ``lax.scan`` of a step that keeps only the *reduced* channels the
@@ -39,37 +31,23 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..control import FreeRotor, FreeRotorState
-from ..sim.model import Operation, Schedule, SimModel, SimState, rates, step
+from ..sim.model import Operation, SimModel, SimState, step
 
 CHECKPOINTS = ("none", "segments", "recursive")
 CHECKPOINT_MODES = CHECKPOINTS
 
 
 class LoopState(eqx.Module):
-    """State of a closed-loop run.
+    """State of a tuning run.
 
     Attributes:
-        sim: the simulator's state (time, azimuth, inflow, stall, q, q̇).
-        omega: rotor speed Ω [rad/s].
-        omega_dot: Ω̇ of the last step [rad/s²] (the structure's input, lagged one step).
-        ctrl: the loop's controller state (None for a prescribed-speed run).
+        sim: the simulator's state (time, azimuth, inflow, stall, q, q̇; for a free rotor also Ω
+            and the controller's loop state).
+        omega: rotor speed Ω [rad/s] after the step.
     """
 
     sim: SimState
     omega: Float[Array, ""]
-    omega_dot: Float[Array, ""]
-    ctrl: FreeRotorState | None
-
-
-def _axpy(alpha, x, y):
-    return jax.tree_util.tree_map(lambda xi, yi: yi + alpha * xi, x, y)
-
-
-def _speed_schedule(t, omega, omega_dot):
-    """A schedule whose value at ``t`` is Ω and whose slope is Ω̇ (what ``rates`` reads)."""
-    one = jnp.ones((), t.dtype)
-    return Schedule(time=jnp.stack([t - one, t + one]), value=jnp.stack([omega - omega_dot, omega + omega_dot]))
 
 
 def reduced_outputs(out: dict, extra: dict) -> dict:
@@ -79,56 +57,6 @@ def reduced_outputs(out: dict, extra: dict) -> dict:
     red = {k: out[k] for k in keep}
     red.update(extra)
     return red
-
-
-def closed_loop_step(model: SimModel, loop: FreeRotor, state: LoopState, wind):
-    """One RK4 step of (simulator state, Ω) with the controller sampled at the step's start."""
-    dt = model.dt
-    s0 = state.sim
-    cmd, ctrl = loop.sample(state.ctrl, s0.t, jnp.asarray(dt, s0.t.dtype))
-    pitch = Schedule.constant(cmd.pitch)
-    q_gen = cmd.generator_torque
-    omd_in = state.omega_dot
-
-    def f(y):
-        s, om = y
-        op = Operation(wind=wind, rotor_speed=_speed_schedule(s.t, om, omd_in), pitch=pitch)
-        ds, out, _ = rates(model, s, op)
-        _, d_om = loop.rates(om, out["shaft_torque"], q_gen)
-        return (ds, d_om), out
-
-    y0 = (s0, state.omega)
-    if model.unroll_stages:
-        k1, out = f(y0)
-        k2, _ = f(_axpy(0.5 * dt, k1, y0))
-        k3, _ = f(_axpy(0.5 * dt, k2, y0))
-        k4, _ = f(_axpy(dt, k3, y0))
-        incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2.0 * b + 2.0 * c + d) / 6.0, k1, k2, k3, k4)
-    else:
-        coef = jnp.asarray([[0.0, 1.0 / 6.0], [0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], s0.t.dtype)
-        zero = jax.tree_util.tree_map(jnp.zeros_like, y0)
-
-        def stage(carry, cw):
-            k_prev, acc = carry
-            k, o = f(_axpy(cw[0] * dt, k_prev, y0))
-            return (k, _axpy(cw[1], k, acc)), o
-
-        (_, incr), outs = jax.lax.scan(stage, (zero, zero), coef)
-        out = jax.tree_util.tree_map(lambda x: x[0], outs)
-    s_new, om_new = _axpy(dt, incr, y0)
-    s_new = eqx.tree_at(lambda s: s.azimuth, s_new, jnp.mod(s_new.azimuth, 2.0 * jnp.pi))
-    omd_new = (om_new - state.omega) / dt
-    ctrl = loop.measured(ctrl, om_new)
-    n_g = loop.drivetrain.gearbox_ratio
-    extra = {
-        "generator_torque": q_gen,
-        "electrical_power": q_gen * n_g * state.omega,
-        "pitch_rate": cmd.pitch_rate,
-        "pitch_demand": cmd.pitch_demand,
-    }
-    out = dict(out)
-    out["pitch"] = cmd.pitch
-    return LoopState(sim=s_new, omega=om_new, omega_dot=omd_new, ctrl=ctrl), reduced_outputs(out, extra)
 
 
 def free_rotor_step(model: SimModel, op: Operation, state: LoopState):
@@ -141,12 +69,11 @@ def free_rotor_step(model: SimModel, op: Operation, state: LoopState):
         "pitch_rate": jnp.zeros_like(out["aero_power"]),  # not an output: taken from Δpitch in the terms
         "pitch_demand": out["pitch"],
     }
-    return LoopState(sim=s_new, omega=s_new.rotor_speed, omega_dot=state.omega_dot, ctrl=None), \
-        reduced_outputs(out, extra)
+    return LoopState(sim=s_new, omega=s_new.rotor_speed), reduced_outputs(out, extra)
 
 
 def prescribed_step(model: SimModel, op: Operation, state: LoopState):
-    """The simulator's own step (prescribed Ω and pitch), in the closed loop's interface."""
+    """The simulator's own step (prescribed Ω and pitch), in the same interface."""
     s_new, (out, _) = step(model, state.sim, op)
     extra = {
         "generator_torque": jnp.zeros_like(out["aero_power"]),
@@ -155,7 +82,7 @@ def prescribed_step(model: SimModel, op: Operation, state: LoopState):
         "pitch_demand": out["pitch"],
     }
     om = op.rotor_speed(s_new.t)
-    return LoopState(sim=s_new, omega=om, omega_dot=state.omega_dot, ctrl=None), reduced_outputs(out, extra)
+    return LoopState(sim=s_new, omega=om), reduced_outputs(out, extra)
 
 
 def run_reduced(step_fn, state: LoopState, n_steps: int, *, checkpoint: str = "segments",

@@ -52,7 +52,7 @@ from .._errors import InputError
 from ..fatigue import Cycles, equivalent_load
 from ..sim.model import Operation, Schedule, initial_state
 from ..wind import AbstractWind
-from .loop import CHECKPOINT_MODES, LoopState, closed_loop_step, free_rotor_step, prescribed_step, run_reduced
+from .loop import CHECKPOINT_MODES, LoopState, free_rotor_step, prescribed_step, run_reduced
 from .plant import Plant, realise
 
 TERMS = ("energy_J", "mean_power_W", "root_My_DEL_Nm", "tower_fa_DEL_Nm", "speed_penalty", "speed_std_rpm",
@@ -66,18 +66,17 @@ class Cases(eqx.Module):
     Attributes:
         wind: batched wind fields (e.g. a :class:`~harpy_jax.wind.TurbulentWind` whose box has a
             leading seed axis).
-        rotor_speed: initial (closed loop) or constant (prescribed) rotor speed [rad/s], (case,).
-        pitch: initial or constant pitch [rad], (case,).
+        rotor_speed: constant rotor speed [rad/s] (prescribed), or with ``closed_loop`` the
+            reference speed of the plant (:func:`~harpy_jax.tune.plant.realise`) and the
+            schedules' value, the run starting from the controller's operating point
+            (:func:`harpy_jax.sim.model.initial_state`), (case,).
+        pitch: constant pitch [rad] (prescribed; closed loop: the schedule's value), (case,).
         n_steps: steps per run (static).
         spinup_steps: steps left out of every term (static).
-        closed_loop: controller and free rotor (True) or prescribed speed and pitch (static).
+        closed_loop: controller and free rotor (the simulator's own, ``Operation.control``) or
+            prescribed speed and pitch (static).
         checkpoint: "none", "segments" or "recursive" (static; :func:`~harpy_jax.tune.loop.run_reduced`).
         segment: steps per segment / number of checkpoints (static; None: ⌈√n⌉).
-        engine: closed loop by the simulator's own free rotor ("sim": Ω in its RK4 step, the
-            initial operating point from the controller, :func:`harpy_jax.sim.model.initial_state`)
-            or by this package's step with Ω̇ lagged one step ("lagged",
-            :func:`~harpy_jax.tune.loop.closed_loop_step`; starts at ``rotor_speed`` and
-            ``pitch``) (static).
     """
 
     wind: AbstractWind
@@ -88,7 +87,6 @@ class Cases(eqx.Module):
     closed_loop: bool = eqx.field(static=True, default=True)
     checkpoint: str = eqx.field(static=True, default="segments")
     segment: int | None = eqx.field(static=True, default=None)
-    engine: str = eqx.field(static=True, default="sim")
 
     @property
     def n_cases(self) -> int:
@@ -111,24 +109,16 @@ def simulate_cases(plant: Plant, cases: Cases) -> dict:
         dtype = jnp.result_type(model.turbine.planform.span)
         op0 = Operation(wind=c.wind, rotor_speed=Schedule.constant(c.rotor_speed, dtype),
                         pitch=Schedule.constant(c.pitch, dtype))
-        zero = jnp.zeros((), dtype)
-        if not (c.closed_loop and c.engine == "sim"):
-            s0 = initial_state(model, op0)
-        if c.closed_loop and c.engine == "sim":
+        if c.closed_loop:
             if loop is None:
                 raise InputError("Plant", "controller", "a controller for a closed-loop case", None)
             op = Operation(wind=c.wind, rotor_speed=op0.rotor_speed, pitch=op0.pitch, control=loop)
             s0 = initial_state(model, op)
-            state = LoopState(sim=s0, omega=s0.rotor_speed, omega_dot=zero, ctrl=None)
+            state = LoopState(sim=s0, omega=s0.rotor_speed)
             step_fn = lambda s: free_rotor_step(model, op, s)  # noqa: E731
-        elif c.closed_loop:
-            if loop is None:
-                raise InputError("Plant", "controller", "a controller for a closed-loop case", None)
-            lstate = loop.init(time=0.0, rotor_speed=c.rotor_speed, pitch=c.pitch)
-            state = LoopState(sim=s0, omega=jnp.asarray(c.rotor_speed, dtype), omega_dot=zero, ctrl=lstate)
-            step_fn = lambda s: closed_loop_step(model, loop, s, c.wind)  # noqa: E731
         else:
-            state = LoopState(sim=s0, omega=jnp.asarray(c.rotor_speed, dtype), omega_dot=zero, ctrl=None)
+            s0 = initial_state(model, op0)
+            state = LoopState(sim=s0, omega=jnp.asarray(c.rotor_speed, dtype))
             step_fn = lambda s: prescribed_step(model, op0, s)  # noqa: E731
         _, outs = run_reduced(step_fn, state, c.n_steps, checkpoint=c.checkpoint, segment=c.segment)
         return outs
