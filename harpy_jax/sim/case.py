@@ -62,11 +62,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._errors import InputError
+from .._errors import InputError, check_keys, read_toml
 
 _SECTIONS = {
     "": {"name", "turbine", "duration", "dt", "description", "wind", "operation", "geometry",
@@ -225,22 +224,8 @@ def _bool(path, key, value) -> bool:
 def read_case(path: str | Path) -> Case:
     """Read a TOML case file strictly (see the module docstring for the fields)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError as err:
-        raise InputError(path, "(file)", "an existing TOML case file") from err
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(path, "(syntax)", f"valid TOML ({err})") from err
-    for key in data:
-        if key not in _SECTIONS[""]:
-            raise InputError(path, key, f"one of {sorted(_SECTIONS[''])}")
-    for sec in ("wind", "operation", "geometry", "aero", "structure", "output", "control"):
-        if sec in data:
-            if not isinstance(data[sec], dict):
-                raise InputError(path, sec, "a table [" + sec + "]", data[sec])
-            for key in data[sec]:
-                if key not in _SECTIONS[sec]:
-                    raise InputError(path, f"{sec}.{key}", f"one of {sorted(_SECTIONS[sec])}")
+    data = read_toml(path, "an existing TOML case file")
+    check_keys(path, data, _SECTIONS)
     kw: dict = {}
     for key in ("name", "turbine", "description"):
         if key in data:
