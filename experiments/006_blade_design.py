@@ -15,7 +15,10 @@ optax's adam on a quadratic-penalty objective, the gradients coming from the ste
 |q_k| ≤ 3°, by projection after each step. The gradient at the start is checked against central
 finite differences.
 
-Not done here: the same design checked in the flexible time simulation (needs ``harpy run``).
+Then the baseline and the design are checked in the time simulation (``--sim-duration`` s,
+default 60 s, the same operating point and the turbine's own tilt and cone, uniform wind, dynamic
+inflow and dynamic stall on), rigid and flexible (the generated structure): C_P and C_T as means
+over the last three revolutions, and the design's C_P gain in each. ``--sim-duration 0`` skips it.
 """
 
 from __future__ import annotations
@@ -50,6 +53,33 @@ def bernstein(x: np.ndarray, K: int) -> np.ndarray:
     return np.stack([math.comb(K, k) * x**k * (1 - x) ** (K - k) for k in range(1, K + 1)])
 
 
+def time_check(tb, pf_design, wind: float, omega: float, duration: float):
+    """C_P, C_T of the baseline and the design in the time simulation, rigid and flexible: means over
+    the last three revolutions of ``duration`` s at the design's operating point (None if 0)."""
+    if duration <= 0:
+        return None
+    from harpy_jax.sim.case import Case
+    from harpy_jax.sim.simulate import simulate
+
+    n_rev = 3
+    out = {"duration_s": duration, "averaged_over": f"last {n_rev} revolutions"}
+    for flexible in (False, True):
+        row = {}
+        for label, tbx in (("baseline", tb), ("design", eqx.tree_at(lambda t: t.planform, tb, pf_design))):
+            case = Case(name=f"006 {label}", wind_speed=wind, rotor_speed=omega, pitch=0.0,
+                        duration=duration, flexible=flexible)
+            res = simulate(tbx, case, progress=False)
+            n = min(int(round(n_rev * 2.0 * math.pi / omega / case.dt)), len(res.time))
+            row[label] = {k: float(np.mean(res.channels[k][-n:])) for k in ("cp", "ct")}
+            row[label]["wall_s"] = res.wall_s
+            print(f"  time simulation ({'flexible' if flexible else 'rigid'}, {duration:.0f} s) {label}: "
+                  f"CP = {row[label]['cp']:.5f}, CT = {row[label]['ct']:.5f}")
+        row["cp_gain_rel"] = row["design"]["cp"] / row["baseline"]["cp"] - 1.0
+        row["ct_change_rel"] = row["design"]["ct"] / row["baseline"]["ct"] - 1.0
+        out["flexible" if flexible else "rigid"] = row
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="FILE", default=None)
@@ -59,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--wind", type=float, default=8.0)
     ap.add_argument("--ct-max", type=float, default=None, help="default: the baseline C_T")
     ap.add_argument("--lr", type=float, default=0.005)
+    ap.add_argument("--sim-duration", type=float, default=60.0,
+                    help="time simulation of baseline and design [s]; 0 skips it")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
 
@@ -164,7 +196,7 @@ def main(argv=None) -> int:
                    "twist_deg": (np.asarray(pf_b.twist) / DEG).tolist()},
         "cp_gain_rel": gain,
         "gradient_check_rel_err": grad_rel_err,
-        "time_simulation_check": None,
+        "time_simulation_check": time_check(tb, pf_b, args.wind, float(omega), args.sim_duration),
         "history": hist,
         "wall_s": time.perf_counter() - t0,
     }
