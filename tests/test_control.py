@@ -211,9 +211,10 @@ def test_dtu_10mw_defaults_are_the_xlsx_values():
     k = 0.94 * 1.225 * math.pi * r**5 * 0.4679327039369 / (2 * 50.0 * 7.5**3)
     np.testing.assert_allclose(c.optimal_mode_gain, k, rtol=1e-12)
     # the documented way to derive the gains: from_design with the turbine's data and a torque
-    # function (here Heier's surface on the DTU rotor radius, until the steady BEM is on main)
+    # function (here Heier's surface on the DTU rotor radius: no wake to freeze, wake=None)
     heier = hc.AnalyticRotor(radius=t.rotor.tip_radius, rotor_inertia=hc.rotor_inertia(t), drivetrain=t.drivetrain)
-    tuned = hc.VariableSpeedPitchController.tuned_for(t, heier.aero_torque, pitch_frequency=0.06, pitch_damping=0.7)
+    tuned = hc.VariableSpeedPitchController.tuned_for(t, heier.aero_torque, pitch_frequency=0.06, pitch_damping=0.7,
+                                                      wake=None)
     np.testing.assert_allclose([tuned.rated_power, tuned.max_pitch, tuned.gearbox_ratio],
                                [c.rated_power, c.max_pitch, c.gearbox_ratio], rtol=1e-12)
     assert tuned.pitch_kp > 0 and tuned.pitch_ki > 0 and tuned.torque_kp > 0
@@ -437,3 +438,62 @@ def test_second_order_actuator_keeps_the_design_damping(rotor):
     assert abs(z - 0.7) < 0.1 and abs(fn - 0.06) < 0.006, (z, fn)
     with pytest.raises(InputError):
         c.replace(actuator_order=3)
+
+
+# ---- minimum pitch against the wind speed (region 1.5) -------------------------------------------
+MIN_PITCH_WINDS = np.array([3.0, 4.0, 5.0, 6.0, 7.0, 9.0, 11.0])
+
+
+def _heier_torque(v, om, th):
+    """Q = ½ ρ π R² V³ C_P / Ω with Heier's full C_P(λ, θ) (the 0.035/(θ³ + 1) term kept, unlike
+    :class:`AnalyticRotor`, whose simplified surface peaks at negative pitch): C_P-optimal pitch
+    > 0 at high λ, as on a real rotor. The same at θ = 0, so K and λ_opt are those of ``rotor``."""
+    lam, t = om * R / v, jnp.rad2deg(th)
+    inv = 1.0 / (lam + 0.08 * t) - 0.035 / (t**3 + 1.0)
+    cp = 0.5176 * (116.0 * inv - 0.4 * t - 5.0) * jnp.exp(-21.0 * inv) + 0.0068 * lam
+    return 0.5 * tuning.RHO_AIR * math.pi * R**2 * v**3 * cp / om
+
+
+def test_min_pitch_schedule_is_the_power_optimal_pitch_at_minimum_speed(rotor):
+    """At Ω_min the table's pitch maximises C_P(λ = Ω_min R / V, θ): against a dense numpy search of
+    Heier's formula; where the K Ω² balance runs faster than Ω_min the table is ``min_pitch``."""
+    th = np.asarray(tuning.min_pitch_schedule(_heier_torque, MIN_PITCH_WINDS, MIN_SPEED, 0.0, math.radians(25.0)))
+    grid = np.linspace(0.0, 15.0, 300001)  # deg
+    for v, t in zip(MIN_PITCH_WINDS, th):
+        ref = grid[np.argmax(_heier_cp_numpy(MIN_SPEED * R / v, grid))]
+        assert abs(math.degrees(t) - ref) < 2e-3, (v, math.degrees(t), ref)
+    assert math.degrees(th[0]) > 1.0  # λ = 18.7 at 3 m/s: pitching to feather gains power
+    c = _design(rotor).with_min_pitch_schedule(_heier_torque, winds=MIN_PITCH_WINDS)
+    table = np.asarray(c.min_pitch_table)
+    lam, cp = tuning.optimal_tip_speed_ratio(rotor.aero_torque, R, 8.0)
+    at_min = MIN_PITCH_WINDS < MIN_SPEED * R / float(lam)  # the K Ω² balance would run below Ω_min
+    np.testing.assert_allclose(table[at_min], th[at_min], atol=1e-12)
+    np.testing.assert_allclose(table[~at_min], 0.0, atol=0.0)
+    np.testing.assert_allclose(np.asarray(c.min_pitch_at(_f(4.5))), np.interp(4.5, MIN_PITCH_WINDS, table), rtol=1e-12)
+
+
+def test_min_pitch_follows_the_filtered_wind_speed(rotor):
+    """The pitch limit is θ_min(V_f), V_f the first-order filter of the measured wind (time constant
+    2 · 2π/Ω_r by default): at Ω_min below rated the demand sits on it. Against the exact discrete
+    filter V_f,k = V₁ − (V₁ − V₀) e^{−k dt/τ}; without a wind measurement the controller refuses."""
+    c = _design(rotor).with_min_pitch_schedule(_heier_torque, winds=MIN_PITCH_WINDS)
+    tau = float(c.wind_filter_time)
+    np.testing.assert_allclose(tau, 4.0 * math.pi / RATED_SPEED, rtol=1e-12)
+    v0, v1, n = 3.0, 6.0, 400
+    st = c.init(hc.Measurements(time=_f(0.0), rotor_speed=_f(MIN_SPEED), pitch=c.min_pitch_at(_f(v0)),
+                                wind_speed=_f(v0)))
+
+    def step(s, k):
+        m = hc.Measurements(time=k * DT, rotor_speed=_f(MIN_SPEED), pitch=None, wind_speed=_f(v1))
+        cmd, s = c.update(s, m, _f(DT))
+        return s, cmd.pitch_demand
+
+    _, demand = jax.lax.scan(step, st, jnp.arange(n, dtype=jnp.float64))
+    v_f = v1 - (v1 - v0) * np.exp(-np.arange(1, n + 1) * DT / tau)
+    expect = np.interp(v_f, MIN_PITCH_WINDS, np.asarray(c.min_pitch_table))
+    np.testing.assert_allclose(np.asarray(demand), expect, atol=1e-4)
+    assert expect[0] - expect[-1] > math.radians(0.5)  # the limit moved by more than half a degree
+    with pytest.raises(InputError, match="wind"):
+        c.update(st, hc.Measurements(time=_f(0.0), rotor_speed=_f(MIN_SPEED)), _f(DT))
+    with pytest.raises(InputError):
+        c.replace(min_pitch_table=None)

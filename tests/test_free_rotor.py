@@ -80,18 +80,25 @@ def test_drivetrain_without_aerodynamics_is_exact(small):
                                q_g * float(d.gearbox_ratio) * np.asarray(out["rotor_speed"]), rtol=1e-14)
 
 
+STEP_START = 0.5  # [s] the wind of the runner's schedule ramps from V₀ to V₁ over 0.5–1.0 s
+N_RUN = 1000  # 20 s
+
+
 @pytest.fixture(scope="module")
 def loop_runner(small):
-    """One compiled 10 s closed-loop run, reused for several winds and starting speeds."""
-    case = Case(duration=10.0, wind_speed=8.0, tilt=0.0, cone=0.0)
+    """One compiled 20 s closed-loop run, reused for several winds, steps and starting speeds:
+    ``go(V₀, V₁, factor)``, wind V₀ ramped to V₁ over 0.5–1.0 s (V₀ = V₁: steady), the rotor started
+    at ``factor`` times the operating point of V₀."""
+    case = Case(duration=10.0, wind_speed=8.0, tilt=0.0, cone=0.0,
+                wind_series=((0.0, STEP_START, STEP_START + 0.5), (8.0, 8.0, 8.0), False))
     model, op = _closed(small, case)
 
     @jax.jit
-    def go(wind_speed, omega_factor):
-        o = eqx.tree_at(lambda x: x.wind.speed, op, wind_speed)
+    def go(wind_speed, wind_after, omega_factor):
+        o = eqx.tree_at(lambda x: x.wind.speed.value, op, jnp.stack([wind_speed, wind_speed, wind_after]))
         s0 = initial_state(model, o)
         s0 = eqx.tree_at(lambda s: s.rotor_speed, s0, s0.rotor_speed * omega_factor)
-        _, out, _ = run(model, s0, o, 500)
+        _, out, _ = run(model, s0, o, N_RUN)
         return s0, out
 
     return model, op, go
@@ -104,7 +111,7 @@ def test_closed_loop_below_rated_holds_the_k_omega2_balance(small, loop_runner):
     from harpy_jax.aero.steady import steady_state
 
     model, op, go = loop_runner
-    s0, out = go(8.0, 1.0)
+    s0, out = go(8.0, 8.0, 1.0)
     omega = np.asarray(out["rotor_speed"])
     om0 = float(s0.rotor_speed)
     ctrl = op.control.controller
@@ -122,7 +129,7 @@ def test_closed_loop_below_rated_holds_the_k_omega2_balance(small, loop_runner):
     ref = steady_state(small, 8.0, om_end, pitch)  # rigid, axial, no tilt or cone (as the case)
     np.testing.assert_allclose(q_aero, float(ref.torque_Nm), rtol=5e-3)
     # a rotor started 3 % fast decelerates towards the balance
-    _, out2 = go(8.0, 1.03)
+    _, out2 = go(8.0, 8.0, 1.03)
     dev = np.abs(np.asarray(out2["rotor_speed"]) - om0)
     assert dev[-1] < 0.8 * dev[0]
     assert np.all(np.diff(dev) <= 1e-12)
@@ -132,7 +139,7 @@ def test_closed_loop_above_rated_holds_rated_power_and_speed(small, loop_runner)
     """At 16 m/s: mean electrical power within 1 % of 10 MW, Ω within 1 % of 9.6 rpm, pitch off
     its minimum; started 3 % fast the pitch loop brings the speed back."""
     model, op, go = loop_runner
-    s0, out = go(16.0, 1.0)
+    s0, out = go(16.0, 16.0, 1.0)
     p_rated = float(small.controller.rated_power)
     om_r = float(small.controller.rated_rotor_speed)
     np.testing.assert_allclose(p_rated, 10e6, rtol=1e-9)
@@ -140,10 +147,27 @@ def test_closed_loop_above_rated_holds_rated_power_and_speed(small, loop_runner)
     np.testing.assert_allclose(np.mean(out["electrical_power"]), p_rated, rtol=1e-2)
     np.testing.assert_allclose(np.mean(out["rotor_speed"]), om_r, rtol=1e-2)
     assert math.radians(5.0) < float(np.mean(out["pitch"])) < math.radians(20.0)
-    _, out2 = go(16.0, 1.03)
+    _, out2 = go(16.0, 16.0, 1.03)
     om = np.asarray(out2["rotor_speed"])
     assert abs(om[-1] - om_r) < 0.5 * abs(om[0] - om_r)
     assert float(np.max(out2["pitch"])) > float(np.mean(out["pitch"]))  # it pitched to feather
+
+
+def test_step_11_to_12_with_the_dtu_gains_recovers_without_a_limit_cycle(small, loop_runner):
+    """The step 11 → 12 m/s with the DTU 10 MW controller defaults (WT_general_properties.xlsx: KP
+    1.5, KI 0.64, KK 14°, a schedule of the frozen-wake kind): within 15 s of the step the rotor
+    speed is within 2 % of rated (9.6 rpm) and stays there, settled (< 0.5 % peak to peak, no
+    sustained oscillation), and the pitch never runs towards feather beyond 2° above HAWCStab2's
+    steady 4.10° at 12 m/s (dtu10mw.opt). The tuned loop is checked the same way (slow test below)."""
+    _, _, go = loop_runner
+    _, out = go(11.0, 12.0, 1.0)
+    om, pitch = np.asarray(out["rotor_speed"]), np.asarray(out["pitch"])
+    om_r = float(small.controller.rated_rotor_speed)
+    t = np.arange(N_RUN) * 0.02
+    after = t >= STEP_START + 15.0
+    assert np.all(np.abs(om[after] / om_r - 1.0) < 0.02)
+    assert np.ptp(om[after]) < 0.005 * om_r
+    assert 0.0 < float(np.max(pitch)) < math.radians(4.10 + 2.0)
 
 
 def test_prescribed_mode_has_no_free_rotor_state(small):
@@ -272,3 +296,47 @@ def test_operating_point_derivatives_match_central_differences(small):
     assert float(jk[0]) < 0.0 < float(jc[0])  # a larger K slows the rotor; more chord speeds it up
     np.testing.assert_allclose(np.asarray(jk), fd_k, rtol=1e-5)
     np.testing.assert_allclose(np.asarray(jc), fd_c, rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_step_11_to_12_recovers_rated_speed_without_a_limit_cycle(small):
+    """The step 11 → 12 m/s (1-s ramp, as experiment 004) with the pitch loop tuned from the steady
+    BEM (:meth:`VariableSpeedPitchController.tuned_for`, 0.06 Hz, ζ 0.7, frozen-wake schedule): the
+    rotor speed is back within 2 % of rated (9.6 rpm, WT_general_properties.xlsx) within 15 s of the
+    step and stays there with no sustained oscillation, the pitch never overshooting towards feather
+    by more than 2° beyond its steady value (independent steady BEM: the pitch giving the rated
+    torque at 12 m/s). (It approaches that value slowly, over ~1 min: below the loop frequency the
+    rotor answers with the equilibrium-wake gain, ~half the frozen one at 4.5°; the speed error
+    meanwhile is < 1 %.) ~40 s of compilation: slow. The same loop tuned on
+    the equilibrium-wake derivative (K₁ ≈ 0.6°: ~10× the gain at fine pitch) is the failure this
+    guards against: a pitch limit cycle through 0–25° with the speed 30 % off."""
+    from harpy_jax.control.tuning import steady_pitch, steady_torque
+
+    dt, t_step, duration = 0.02, 1.0, 20.0
+    case = Case(duration=duration, dt=dt, wind_speed=11.0, tilt=0.0, cone=0.0,
+                wind_series=((0.0, t_step, t_step + 1.0), (11.0, 11.0, 12.0), False))
+    model, op = build(small, case)
+    torque = steady_torque(small)
+    winds = jnp.arange(11.0, 25.5, 2.0)
+    ctrls = {wake: VariableSpeedPitchController.tuned_for(small, torque, winds=winds, dt=dt, wake=wake)
+             for wake in ("frozen", "equilibrium")}
+
+    @eqx.filter_jit
+    def go(ctrl):
+        o = eqx.tree_at(lambda x: x.control, op, FreeRotor.from_turbine(small, ctrl), is_leaf=lambda x: x is None)
+        _, out, _ = run(model, initial_state(model, o), o, case.n_steps)
+        return out["rotor_speed"], out["pitch"]
+
+    om_r = float(small.controller.rated_rotor_speed)
+    np.testing.assert_allclose(om_r * 30 / math.pi, 9.6, rtol=1e-3)
+    t = np.arange(case.n_steps) * dt
+    om, pitch = (np.asarray(x) for x in go(ctrls["frozen"]))
+    after = t >= t_step + 15.0
+    assert np.all(np.abs(om[after] / om_r - 1.0) < 0.02)
+    assert np.ptp(om[after]) < 0.005 * om_r  # no sustained oscillation: settled to < 0.5 % p2p
+    c = small.controller
+    th_12 = float(steady_pitch(torque, 12.0, om_r, c.rated_power / (small.drivetrain.efficiency * om_r),
+                               0.0, math.radians(25.0)))
+    assert 0.0 < float(np.max(pitch)) < th_12 + math.radians(2.0)  # no overshoot towards feather
+    om_eq, pitch_eq = (np.asarray(x) for x in go(ctrls["equilibrium"]))
+    assert np.max(np.abs(om_eq[after] / om_r - 1.0)) > 0.1 and float(np.max(pitch_eq)) > math.radians(15.0)

@@ -53,11 +53,14 @@ class FreeRotorState(eqx.Module):
         controller: the controller's own state.
         rotor_speed: the last measured rotor speed [rad/s] (read by the next sample).
         pitch: the pitch the simulator applied over the last step [rad].
+        wind_speed: the last measured wind speed [m/s] (the free wind at the hub), or None where
+            the loop was started without one (the controller then gets no wind measurement).
     """
 
     controller: eqx.Module
     rotor_speed: Float[Array, ""]
     pitch: Float[Array, ""]
+    wind_speed: Float[Array, ""] | None = None
 
 
 class FreeRotor(eqx.Module):
@@ -79,24 +82,33 @@ class FreeRotor(eqx.Module):
         i_r = _rotor_inertia(turbine) if rotor_inertia is None else jnp.asarray(rotor_inertia)
         return cls(controller, i_r, turbine.drivetrain)
 
-    def init(self, time, rotor_speed, pitch, generator_torque=None) -> FreeRotorState:
-        """Loop state for a turbine at ``rotor_speed`` [rad/s] and ``pitch`` [rad] (bumpless start)."""
+    def init(self, time, rotor_speed, pitch, generator_torque=None, wind_speed=None) -> FreeRotorState:
+        """Loop state for a turbine at ``rotor_speed`` [rad/s] and ``pitch`` [rad] (bumpless start);
+        ``wind_speed`` [m/s]: the measured wind at the start (None: the loop measures none)."""
         dtype = jnp.result_type(float)
+        v = None if wind_speed is None else jnp.asarray(wind_speed, dtype)
         m = Measurements(
-            time=jnp.asarray(time, dtype), rotor_speed=jnp.asarray(rotor_speed, dtype), pitch=jnp.asarray(pitch, dtype)
+            time=jnp.asarray(time, dtype), rotor_speed=jnp.asarray(rotor_speed, dtype), pitch=jnp.asarray(pitch, dtype),
+            wind_speed=v,
         )
-        return FreeRotorState(self.controller.init(m, generator_torque), m.rotor_speed, m.pitch)
+        return FreeRotorState(self.controller.init(m, generator_torque), m.rotor_speed, m.pitch, v)
 
     def sample(self, state: FreeRotorState, time, dt) -> tuple[Commands, FreeRotorState]:
         """One controller sample at the start of a step: the commands to hold over ``dt``."""
-        m = Measurements(time=jnp.asarray(time, state.rotor_speed.dtype), rotor_speed=state.rotor_speed, pitch=state.pitch)
+        m = Measurements(time=jnp.asarray(time, state.rotor_speed.dtype), rotor_speed=state.rotor_speed, pitch=state.pitch,
+                         wind_speed=state.wind_speed)
         cmd, cstate = self.controller.update(state.controller, m, dt)
-        return cmd, FreeRotorState(cstate, state.rotor_speed, cmd.pitch)
+        return cmd, FreeRotorState(cstate, state.rotor_speed, cmd.pitch, state.wind_speed)
 
-    def measured(self, state: FreeRotorState, rotor_speed, pitch=None) -> FreeRotorState:
-        """Record the rotor speed (and, with its own actuator, the pitch) at the end of a step."""
+    def measured(self, state: FreeRotorState, rotor_speed, pitch=None, wind_speed=None) -> FreeRotorState:
+        """Record the rotor speed (and, with its own actuator, the pitch; and the wind speed where
+        the loop measures one) at the end of a step."""
+        if state.wind_speed is None or wind_speed is None:
+            v = state.wind_speed
+        else:
+            v = jnp.asarray(wind_speed, state.wind_speed.dtype)
         return FreeRotorState(
-            state.controller, jnp.asarray(rotor_speed, state.rotor_speed.dtype), state.pitch if pitch is None else pitch
+            state.controller, jnp.asarray(rotor_speed, state.rotor_speed.dtype), state.pitch if pitch is None else pitch, v
         )
 
     def rates(self, rotor_speed, aero_torque, generator_torque):

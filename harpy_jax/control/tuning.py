@@ -267,6 +267,42 @@ def fit_gain_schedule(
     return GainSchedule(coef[0], coef[1] / coef[0], inv_k2, winds, th, dqdth, dqdom, above)
 
 
+@eqx.filter_jit
+def min_pitch_schedule(torque: TorqueFn, winds, rotor_speed, pitch_lo, pitch_hi, n_grid=61, n_newton=12,
+                       grid_hi=None):
+    """The pitch that maximises the aerodynamic power ``torque(V, Ω, θ) Ω`` at each wind of
+    ``winds`` [m/s] and the fixed rotor speed ``rotor_speed`` [rad/s] (the minimum rotor speed),
+    limited to [``pitch_lo``, ``pitch_hi``] [rad]: the minimum-pitch schedule of region 1.5.
+
+    A grid over [``pitch_lo``, ``grid_hi``] (default ``pitch_lo`` + 15°) picks the best point, then
+    Newton on ∂Q/∂θ = 0 with ``jax.grad`` (safeguarded: only steps that keep ∂²Q/∂θ² < 0, inside the
+    grid cell's neighbours). At Ω fixed the power is Q Ω, so this is the C_P-optimal pitch at the
+    tip-speed ratio Ω R / V — how HAWCStab2's ``.opt`` (pitch > 0 at 5–6 m/s on the DTU 10 MW) and
+    the ROSCO toolbox's below-rated minimum pitch are made. Returns pitch [rad], shape of ``winds``.
+    """
+    winds = jnp.asarray(winds)
+    lo = jnp.asarray(pitch_lo, dtype=winds.dtype)
+    top = lo + jnp.deg2rad(15.0) if grid_hi is None else jnp.asarray(grid_hi, dtype=winds.dtype)
+    grid = jnp.linspace(0.0, 1.0, n_grid) * (top - lo) + lo
+    cell = (top - lo) / (n_grid - 1)
+
+    def one(v):
+        q = lambda th: torque(v, rotor_speed, th)  # noqa: E731
+        vals = jax.vmap(q)(grid)
+        th0 = grid[jnp.argmax(vals)]
+        d1 = jax.grad(q)
+        d2 = jax.grad(d1)
+
+        def body(_, th):
+            step = d1(th) / jnp.where(d2(th) < 0.0, d2(th), -1.0)
+            return jnp.clip(th - step, jnp.maximum(th0 - cell, lo), th0 + cell)
+
+        th = jax.lax.fori_loop(0, n_newton, body, th0)
+        return jnp.clip(th, lo, pitch_hi)
+
+    return jax.vmap(one)(winds)
+
+
 def steady_torque(turbine, polars=None, **options) -> TorqueFn:
     """``torque(wind, rotor_speed, pitch, wake="equilibrium") -> Q`` [N m] of the project's steady
     BEM of the rigid rotor (:func:`harpy_jax.aero.steady.steady_state`, uniform axial wind), with

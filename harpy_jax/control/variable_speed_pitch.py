@@ -12,10 +12,25 @@ measured low-speed-shaft speed, corner ``filter_frequency``):
   torque) or P_G,r/(n_g Ω_f) (constant power, capped at ``max_generator_torque``) — 3.106–3.107.
   Below rated speed it sits on its lower limit, so the torque is Q_1.
 * **Region 3**: a gain-scheduled PI pitch controller on Ω_f − Ω_ref,θ,
-  θ_d = x_θ + K_P(θ) e, dx_θ/dt = K_I(θ) e, K_P(θ) = GK(θ) K_P,0 + K_P,aero (likewise K_I),
-  GK = 1/(1 + θ/K₁ + θ²/K₂) (3.113–3.118, D.69; K_P,aero = K_I,aero = 0 in the thesis), limited to [min_pitch, max_pitch]; then a pitch actuator, first order with time constant
+  θ_d = x_θ + K_P(θ) e, dx_θ/dt = K_I(θ) e, K_P(θ) = GK(θ) K_P,0 + K_P,aero + θ K'_P,aero
+  (likewise K_I), GK = 1/(1 + θ/K₁ + θ²/K₂) (3.113–3.118, D.69; the aerodynamic-damping terms
+  are 0 in the thesis), limited to [θ_min, max_pitch] (θ_min = ``min_pitch``, or the
+  minimum-pitch table below); then a pitch actuator, first order with time constant
   ``actuator_time_constant`` or second order (``actuator_order=2``: ``actuator_frequency``,
   ``actuator_damping``), and the rate limit ``max_pitch_rate``.
+
+**Minimum pitch vs wind speed (region 1.5, optional).** With ``min_pitch_wind`` and
+``min_pitch_table`` set, the lower pitch limit is θ_min(V_f), the table interpolated at V_f, a
+first-order low-pass (time constant ``wind_filter_time``) of the measured wind speed
+``Measurements.wind_speed`` (the simulator passes the free wind at the hub). This is the DTU
+controller's minimum-pitch table (``theta_min`` > 90 in its htc init block: ``wptable.n`` of
+⟨wind, θ_min⟩ against the hub wind filtered over 2 rotor periods at rated speed, constant 36) and
+ROSCO's minimum-pitch schedule against its estimated wind speed. At the minimum rotor speed the
+tip-speed ratio rises above the optimum as the wind falls, and pitching towards feather gives more
+power and less thrust; :meth:`with_min_pitch_schedule` builds the table from the C_P-optimal pitch
+at Ω_min (:func:`harpy_jax.control.tuning.min_pitch_schedule`). Without a table θ_min =
+``min_pitch`` and the wind is not read. Every use of θ_min below (pitch limit, region weight, the
+bumpless start) is θ_min(V_f).
 
 **Switching without chatter — set-point smoothing** (the idea of ROSCO's set-point smoother): the
 torque and pitch loops share the rated speed but each one's reference is moved away when the
@@ -57,6 +72,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -79,6 +95,9 @@ class VariableSpeedPitchState(eqx.Module):
         pitch_integral: integrator of the pitch PI, scheduled [rad].
         pitch: pitch-actuator output (blade pitch) [rad].
         generator_torque: the last generator torque commanded [N m] (for the power in the blend).
+        pitch_rate: second-order actuator's rate state [rad/s].
+        wind_speed_filtered: low-passed measured wind speed V_f for the minimum-pitch table [m/s]
+            (0 and unused without a table).
     """
 
     speed_filter: Float[Array, " 2"]
@@ -88,6 +107,7 @@ class VariableSpeedPitchState(eqx.Module):
     pitch: Float[Array, ""]
     generator_torque: Float[Array, ""]
     pitch_rate: Float[Array, ""] = 0.0
+    wind_speed_filtered: Float[Array, ""] = 0.0
 
 
 def _f(x):
@@ -106,11 +126,18 @@ class VariableSpeedPitchController(AbstractController):
         torque_kp, torque_ki: torque PI gains K_P^G [N m/(rad/s)], K_I^G [N m/rad].
         max_generator_torque: cap of the constant-power torque [N m].
         pitch_kp, pitch_ki: K_P,0 [rad/(rad/s)], K_I,0 [rad/rad].
-        pitch_kp_aero, pitch_ki_aero: unscheduled parts of the pitch gains (same units; 0 in the
-            thesis): K_P(θ) = GK(θ) K_P,0 + K_P,aero, likewise K_I. They take the aerodynamic
-            damping −∂Q/∂Ω out of the gains (:meth:`from_design`).
+        pitch_kp_aero, pitch_ki_aero: the parts of the pitch gains that take the aerodynamic
+            damping −∂Q/∂Ω out of the loop (same units; 0 in the thesis), at θ = 0:
+            K_P(θ) = GK(θ) K_P,0 + K_P,aero + θ K'_P,aero, likewise K_I (:meth:`from_design`).
+        pitch_kp_aero_slope, pitch_ki_aero_slope: K'_P,aero, K'_I,aero, their slopes in θ
+            [per rad] (0: unscheduled). The DTU controller schedules its aerodynamic-damping
+            term on the pitch likewise (its constants 50–52).
         inv_k1, inv_k2: gain schedule 1/K₁ [1/rad], 1/K₂ [1/rad²].
         min_pitch, max_pitch: pitch limits [rad]; max_pitch_rate: [rad/s].
+        min_pitch_wind, min_pitch_table: optional minimum-pitch schedule θ_min(V): wind speeds
+            [m/s] (increasing) and pitch [rad], shape (m,); None: θ_min = ``min_pitch``.
+        wind_filter_time: time constant of the wind-speed filter for the schedule [s] (default
+            2 rotor periods at rated speed, 2 · 2π/Ω_r: the DTU controller's constant 36).
         actuator_time_constant: first-order pitch actuator [s] (0: none; ``actuator_order`` 1).
         actuator_frequency, actuator_damping: second-order pitch actuator θ̈ + 2 ζ_a ω_a θ̇ +
             ω_a² θ = ω_a² θ_d, ω_a = 2π ``actuator_frequency`` [Hz] (``actuator_order`` 2).
@@ -147,6 +174,8 @@ class VariableSpeedPitchController(AbstractController):
     actuator_damping: Float[Array, ""] = 0.8
     pitch_kp_aero: Float[Array, ""] = 0.0
     pitch_ki_aero: Float[Array, ""] = 0.0
+    pitch_kp_aero_slope: Float[Array, ""] = 0.0
+    pitch_ki_aero_slope: Float[Array, ""] = 0.0
     filter_frequency: Float[Array, ""] = 0.4
     filter_damping: Float[Array, ""] = 0.7
     speed_shift: Float[Array, ""] = None  # type: ignore[assignment]
@@ -157,6 +186,9 @@ class VariableSpeedPitchController(AbstractController):
     torque_smoothing: Float[Array, ""] = 0.002
     pitch_smoothing: Float[Array, ""] = math.radians(0.1)
     antiwindup_time: Float[Array, ""] = 0.5
+    min_pitch_wind: Float[Array, " m"] | None = None
+    min_pitch_table: Float[Array, " m"] | None = None
+    wind_filter_time: Float[Array, ""] = None  # type: ignore[assignment]
     constant_power: bool = eqx.field(static=True, default=False)
     filter_order: int = eqx.field(static=True, default=1)
     actuator_order: int = eqx.field(static=True, default=1)
@@ -168,6 +200,14 @@ class VariableSpeedPitchController(AbstractController):
             raise InputError(type(self).__name__, "actuator_order", "1 or 2", self.actuator_order)
         if self.speed_shift is None:  # 2 % of rated speed
             object.__setattr__(self, "speed_shift", 0.02 * self.rated_rotor_speed)
+        if self.wind_filter_time is None:  # 2 rotor periods at rated speed (DTU constant 36)
+            object.__setattr__(self, "wind_filter_time", 2.0 * 2.0 * math.pi / self.rated_rotor_speed)
+        if (self.min_pitch_wind is None) != (self.min_pitch_table is None):
+            raise InputError(type(self).__name__, "min_pitch_wind, min_pitch_table", "both given or both None",
+                             (self.min_pitch_wind is None, self.min_pitch_table is None))
+        if self.min_pitch_wind is not None and jnp.shape(self.min_pitch_wind) != jnp.shape(self.min_pitch_table):
+            raise InputError(type(self).__name__, "min_pitch_table", f"shape {jnp.shape(self.min_pitch_wind)} "
+                             "(that of min_pitch_wind)", jnp.shape(self.min_pitch_table))
 
     # ----------------------------------------------------------------------------------------
     @classmethod
@@ -255,6 +295,8 @@ class VariableSpeedPitchController(AbstractController):
         dt=None,
         design_wind=8.0,
         air_density=tuning.RHO_AIR,
+        wake=None,
+        min_fit_pitch=None,
         **overrides,
     ) -> VariableSpeedPitchController:
         """Tune every gain from the aerodynamics ``torque(V, Ω, θ)`` and a natural frequency and
@@ -269,15 +311,21 @@ class VariableSpeedPitchController(AbstractController):
           ``pitch_damping``) with the generator's load slope (constant power) and the lags of
           the speed filter, the pitch actuator and half a sample (``dt``)
           (:func:`~harpy_jax.control.tuning.gains_from_poles`; without lags this is D.62, D.65);
-        * with ``aero_damping``, the unscheduled parts K_P,aero, K_I,aero that remove the
-          aerodynamic damping c_a = −∂Q/∂Ω from the loop. The gains are affine in c₀, and
-          c_a/(−∂Q/∂θ) = −r is close to constant along the operating line (r the mean ratio of
-          ∂Q/∂Ω to ∂Q/∂θ over the above-rated samples), so its share is the same at every θ.
-          The thesis neglects c_a ("normally small"); on a real rotor it grows with the wind and
-          would over-damp the loop at high wind speeds.
+        * with ``aero_damping``, the parts K_P,aero + θ K'_P,aero (likewise K_I) that remove the
+          aerodynamic damping c_a = −∂Q/∂Ω from the loop. The gains are affine in c₀, so its
+          share is −r(θ) times the gains per unit of c₀ at b = 1, r = (∂Q/∂Ω)/(∂Q/∂θ) along the
+          operating line, here fitted as r₀ + r₁ θ over the above-rated samples (least squares).
+          On the DTU 10 MW's steady BEM (frozen wake) r grows from 0.06 at 12 m/s to 0.33 at
+          25 m/s, nearly linearly in θ: a constant share would over-compensate just above rated
+          (too little damping) and under-compensate at high winds. The thesis neglects c_a
+          ("normally small"); on a real rotor it grows with the wind and would over-damp the loop
+          at high wind speeds.
 
         ``overrides`` sets any other field (filter, actuator, switching); they are applied before
         the lags are read, so the design sees the filter and actuator that the controller has.
+        ``wake`` and ``min_fit_pitch`` go to :func:`~harpy_jax.control.tuning.fit_gain_schedule`
+        (the wake of the derivatives the schedule and the gains are fitted from; see
+        :meth:`tuned_for`).
         """
         eta, n_g = drivetrain.efficiency, drivetrain.gearbox_ratio
         inertia = equivalent_inertia(rotor_inertia, drivetrain)
@@ -286,13 +334,16 @@ class VariableSpeedPitchController(AbstractController):
         tkp, tki = tuning.torque_gains(torque_frequency, torque_damping, inertia, eta, n_g)
         rated_aero = rated_power / (eta * rated_rotor_speed)
         sched = tuning.fit_gain_schedule(
-            torque, winds, rated_rotor_speed, rated_aero, min_pitch, max_pitch, quadratic=quadratic_schedule
+            torque, winds, rated_rotor_speed, rated_aero, min_pitch, max_pitch, quadratic=quadratic_schedule,
+            min_fit_pitch=min_fit_pitch, wake=wake,
         )
-        # aerodynamic damping: −∂Q/∂Ω along the operating line is nearly proportional to −∂Q/∂θ
-        # (their ratio r varies by ±15 % from rated to cut-out on Heier's surface), so its share of
-        # the gains, −r · (the gains per unit of c₀ at b = 1), is constant: unscheduled gains
+        # aerodynamic damping: its share of the gains is −r(θ) · (the gains per unit of c₀ at
+        # b = 1), r = (∂Q/∂Ω)/(∂Q/∂θ) along the operating line, fitted as r₀ + r₁ θ (weighted by
+        # the above-rated samples)
         w = sched.above_rated
-        ratio = jnp.sum(w * sched.dq_domega / sched.dq_dtheta) / jnp.sum(w)
+        ratio = jnp.where(w > 0, sched.dq_domega / jnp.where(w > 0, sched.dq_dtheta, 1.0), 0.0)
+        design = jnp.stack([w, w * sched.pitch], axis=-1)
+        r0, r1 = jnp.linalg.lstsq(design, w * ratio)[0]
         rated_torque = rated_power / (n_g * rated_rotor_speed)
         kw = dict(
             rated_power=rated_power, rated_rotor_speed=rated_rotor_speed, min_rotor_speed=min_rotor_speed,
@@ -315,22 +366,34 @@ class VariableSpeedPitchController(AbstractController):
         load = tuning.generator_load_slope(rated_power, rated_rotor_speed, eta, constant_power)
         kp, ki = tuning.gains_from_poles(pitch_frequency, pitch_damping, inertia, sched.dq_dtheta_0, load, tuple(lags))
         kp_c, ki_c = tuning.gains_from_poles(pitch_frequency, pitch_damping, 0.0, 1.0, 1.0, tuple(lags))
-        kp_a, ki_a = (-ratio * kp_c, -ratio * ki_c) if aero_damping else (0.0 * kp, 0.0 * ki)
-        new = dict(pitch_kp=kp, pitch_ki=ki, pitch_kp_aero=kp_a, pitch_ki_aero=ki_a)
+        on = 1.0 if aero_damping else 0.0
+        new = dict(pitch_kp=kp, pitch_ki=ki, pitch_kp_aero=-on * r0 * kp_c, pitch_ki_aero=-on * r0 * ki_c,
+                   pitch_kp_aero_slope=-on * r1 * kp_c, pitch_ki_aero_slope=-on * r1 * ki_c)
         return ctrl.replace(**{k: v for k, v in new.items() if k not in overrides})
 
     @classmethod
     def tuned_for(cls, turbine: Turbine, torque: tuning.TorqueFn, *, winds=None, rotor_inertia=None,
-                  **design) -> VariableSpeedPitchController:
+                  wake="frozen", **design) -> VariableSpeedPitchController:
         """:meth:`from_design` with the turbine's ratings, limits, drivetrain and inertia.
 
-        ``torque(V, Ω, θ)`` is the steady aerodynamic torque of the turbine (the project's steady
-        BEM); ``winds`` default to 1 m/s steps from 11 to 25 m/s.
+        ``torque(V, Ω, θ, wake=...)`` is the steady aerodynamic torque of the turbine (the
+        project's steady BEM, :func:`~harpy_jax.control.tuning.steady_torque`); ``winds`` default
+        to 1 m/s steps from 11 to 25 m/s.
+
+        ``wake`` (default ``"frozen"``) is the wake of the derivatives ∂Q/∂θ, ∂Q/∂Ω that the gain
+        schedule and the pitch gains are fitted from (:func:`~harpy_jax.control.tuning.fit_gain_schedule`),
+        as HAWCStab2 gives them and the DTU controller's KK1, KK2 were fitted from. The pitch loop
+        (0.06 Hz) is fast against the dynamic inflow (Øye's time constants ≈ 8 s at rated), so the
+        rotor responds with the frozen-wake gain; the equilibrium-wake gain vanishes at fine pitch
+        (the schedule's K₁ comes out ≈ 0.6° instead of ≈ 12°), and a controller tuned on it has
+        ≈ 10 times the design gain just above rated: a pitch limit cycle after a step to 12 m/s
+        (experiment 004). ``wake=None`` differentiates ``torque`` as given (a torque function without
+        the keyword, e.g. an analytic C_P surface that has no wake).
         """
         c = turbine.controller
         i_r = _rotor_inertia(turbine) if rotor_inertia is None else rotor_inertia
         winds = jnp.arange(11.0, 25.5, 1.0) if winds is None else winds
-        kw = dict(min_pitch=c.min_pitch, max_pitch=c.max_pitch, max_pitch_rate=c.max_pitch_rate)
+        kw = dict(min_pitch=c.min_pitch, max_pitch=c.max_pitch, max_pitch_rate=c.max_pitch_rate, wake=wake)
         kw.update(design)
         return cls.from_design(
             torque, rated_power=c.rated_power, rated_rotor_speed=c.rated_rotor_speed,
@@ -348,8 +411,41 @@ class VariableSpeedPitchController(AbstractController):
         """Rated generator torque P_G,r / (n_g Ω_r) [N m]."""
         return self.rated_power / (self.gearbox_ratio * self.rated_rotor_speed)
 
-    def _pitch_kp(self, gk):
-        return gk * self.pitch_kp + self.pitch_kp_aero
+    @property
+    def has_min_pitch_schedule(self) -> bool:
+        """Whether the lower pitch limit follows a table against the filtered wind speed."""
+        return self.min_pitch_table is not None
+
+    def min_pitch_at(self, wind_speed):
+        """θ_min(V) [rad]: the minimum-pitch table at ``wind_speed`` [m/s] (held beyond its ends),
+        or ``min_pitch`` without a table."""
+        if self.min_pitch_table is None:
+            return self.min_pitch + 0.0 * jnp.asarray(wind_speed if wind_speed is not None else 0.0)
+        return jnp.interp(wind_speed, self.min_pitch_wind, self.min_pitch_table)
+
+    def with_min_pitch_schedule(self, torque: tuning.TorqueFn, winds=None) -> VariableSpeedPitchController:
+        """A copy with the minimum-pitch table of the C_P-optimal pitch at the minimum rotor speed.
+
+        At each wind of ``winds`` (default 3 to 12 m/s in 0.5 m/s steps) where the rotor runs at
+        Ω_min — the steady aerodynamic torque ``torque(V, Ω_min, θ*)`` is below the K Ω_min² of
+        the generator (n_g K Ω_min²/η), so the minimum-speed PI holds Ω_min — the table is θ*,
+        the pitch that maximises the power at Ω_min
+        (:func:`~harpy_jax.control.tuning.min_pitch_schedule`); elsewhere ``min_pitch``.
+        HAWCStab2's ``.opt`` and the DTU controller's ``wptable`` are built the same way; ROSCO
+        does it on its C_P surface.
+        """
+        winds = jnp.arange(3.0, 12.01, 0.5) if winds is None else jnp.asarray(winds)
+        th = tuning.min_pitch_schedule(torque, winds, self.min_rotor_speed, self.min_pitch, self.max_pitch)
+        q = jax.vmap(torque, in_axes=(0, None, 0))(winds, self.min_rotor_speed, th)
+        q_gen = self.gearbox_ratio * self.optimal_mode_gain * self.min_rotor_speed**2 / self.efficiency
+        table = jnp.where(q < q_gen, jnp.maximum(th, self.min_pitch), self.min_pitch + 0.0 * th)
+        return self.replace(min_pitch_wind=winds, min_pitch_table=table)
+
+    def _pitch_kp(self, gk, pitch):
+        return gk * self.pitch_kp + self.pitch_kp_aero + pitch * self.pitch_kp_aero_slope
+
+    def _pitch_ki(self, gk, pitch):
+        return gk * self.pitch_ki + self.pitch_ki_aero + pitch * self.pitch_ki_aero_slope
 
     def _upper_torque(self, omega_f):
         if self.constant_power:
@@ -357,22 +453,22 @@ class VariableSpeedPitchController(AbstractController):
             return smooth_min(self.rated_power / (self.gearbox_ratio * omega_f), self.max_generator_torque, w)
         return self.rated_torque + 0.0 * omega_f
 
-    def _references(self, pitch, generator_torque, omega_f):
+    def _references(self, pitch, generator_torque, omega_f, th_min):
         def weight(x, offset, width):
             s0 = sigmoid(-offset / width)
             return (sigmoid((x - offset) / width) - s0) / (1.0 - s0)
 
-        s_pitch = weight(pitch - self.min_pitch, self.switch_pitch, self.switch_pitch_width)
+        s_pitch = weight(pitch - th_min, self.switch_pitch, self.switch_pitch_width)
         margin = (self._upper_torque(omega_f) - generator_torque) / self.rated_torque
         s_torque = weight(margin, self.switch_torque, self.switch_torque_width)
         ref_torque = self.rated_rotor_speed - self.speed_shift * s_pitch
         ref_pitch = self.rated_rotor_speed + self.speed_shift * s_torque
         return ref_torque, ref_pitch
 
-    def _laws(self, x1, x2, x3, pitch, q_prev, omega_f):
+    def _laws(self, x1, x2, x3, pitch, q_prev, omega_f, th_min):
         """Unsaturated and saturated outputs of the three PI laws at the filtered speed."""
         w_q = self.torque_smoothing * self.rated_torque
-        ref_q, ref_th = self._references(pitch, q_prev, omega_f)
+        ref_q, ref_th = self._references(pitch, q_prev, omega_f, th_min)
         q_opt = self.optimal_mode_gain * omega_f**2
         q_hi = self._upper_torque(omega_f)
         e1 = omega_f - self.min_rotor_speed
@@ -383,8 +479,8 @@ class VariableSpeedPitchController(AbstractController):
         q2 = smooth_clip(u2, q1, q_hi, w_q)
         gk = tuning.schedule_factor(pitch, self.inv_k1, self.inv_k2)
         e3 = omega_f - ref_th
-        u3 = x3 + self._pitch_kp(gk) * e3
-        th_d = smooth_clip(u3, self.min_pitch, self.max_pitch, self.pitch_smoothing)
+        u3 = x3 + self._pitch_kp(gk, pitch) * e3
+        th_d = smooth_clip(u3, th_min, self.max_pitch, self.pitch_smoothing)
         return (e1, u1, q1), (e2, u2, q2), (gk, e3, u3, th_d), (q_opt, q_hi)
 
     # ----------------------------------------------------------------------------------------
@@ -393,34 +489,47 @@ class VariableSpeedPitchController(AbstractController):
 
         Without ``generator_torque`` the turbine is taken to be in steady operation: rated torque
         where the pitch is off its minimum by more than ``switch_pitch``, else K Ω² limited to the
-        rated torque. The integrators are set so that the first command continues it.
+        rated torque. The integrators are set so that the first command continues it. With a
+        minimum-pitch table the wind filter starts at ``measurements.wind_speed`` (required).
         """
         omega = _f(measurements.rotor_speed)
-        pitch = self.min_pitch + 0.0 * omega if measurements.pitch is None else _f(measurements.pitch)
+        v_f = self._measured_wind(measurements, 0.0 * omega)
+        th_min = self.min_pitch_at(v_f) + 0.0 * omega
+        pitch = th_min if measurements.pitch is None else _f(measurements.pitch)
         w_q = self.torque_smoothing * self.rated_torque
         q_opt = self.optimal_mode_gain * omega**2
         q_hi = self._upper_torque(omega)
         if generator_torque is None:
-            s = sigmoid((pitch - self.min_pitch - self.switch_pitch) / self.switch_pitch_width)
+            s = sigmoid((pitch - th_min - self.switch_pitch) / self.switch_pitch_width)
             q0 = s * q_hi + (1.0 - s) * jnp.minimum(q_opt, q_hi)
         else:
             q0 = _f(generator_torque)
-        ref_q, ref_th = self._references(pitch, q0, omega)
+        ref_q, ref_th = self._references(pitch, q0, omega, th_min)
         margin = 8.0 * w_q
         u1 = jnp.where(q0 < q_opt - margin, q0, q_opt + margin)
         u2 = jnp.where(q0 > q_hi - margin, q_hi + margin, jnp.where(q0 < q_opt + margin, 0.0 * q0, q0))
         th_margin = 8.0 * self.pitch_smoothing
-        u3 = jnp.where(pitch > self.min_pitch + th_margin, pitch, self.min_pitch - th_margin)
+        u3 = jnp.where(pitch > th_min + th_margin, pitch, th_min - th_margin)
         gk = tuning.schedule_factor(pitch, self.inv_k1, self.inv_k2)
         return VariableSpeedPitchState(
             speed_filter=jnp.stack([omega, 0.0 * omega]),
             torque_min_integral=u1 - self.torque_kp * (omega - self.min_rotor_speed),
             torque_rated_integral=u2 - self.torque_kp * (omega - ref_q),
-            pitch_integral=u3 - self._pitch_kp(gk) * (omega - ref_th),
+            pitch_integral=u3 - self._pitch_kp(gk, pitch) * (omega - ref_th),
             pitch=pitch,
             generator_torque=q0,
             pitch_rate=0.0 * pitch,
+            wind_speed_filtered=v_f,
         )
+
+    def _measured_wind(self, measurements: Measurements, default):
+        """The measured wind speed; required with a minimum-pitch table."""
+        if measurements.wind_speed is None:
+            if self.has_min_pitch_schedule:
+                raise InputError(type(self).__name__, "Measurements.wind_speed",
+                                 "a wind-speed measurement (the controller has a minimum-pitch table)", None)
+            return default
+        return _f(measurements.wind_speed)
 
     def update(self, state: VariableSpeedPitchState, measurements: Measurements, dt):
         """One sample of length ``dt`` [s]; returns ``(Commands, VariableSpeedPitchState)``."""
@@ -430,14 +539,17 @@ class VariableSpeedPitchController(AbstractController):
             self.filter_frequency, self.filter_damping, self.filter_order,
         )
         pitch_meas = state.pitch if measurements.pitch is None else _f(measurements.pitch)
+        v_meas = self._measured_wind(measurements, state.wind_speed_filtered)
+        v_f = state.wind_speed_filtered + (1.0 - jnp.exp(-dt / self.wind_filter_time)) * (
+            v_meas - state.wind_speed_filtered)
         (e1, u1, q1), (e2, u2, q2), (gk, e3, u3, th_d), _ = self._laws(
             state.torque_min_integral, state.torque_rated_integral, state.pitch_integral,
-            pitch_meas, state.generator_torque, omega_f,
+            pitch_meas, state.generator_torque, omega_f, self.min_pitch_at(v_f),
         )
         relax = 1.0 - jnp.exp(-dt / self.antiwindup_time)
         x1 = state.torque_min_integral + dt * self.torque_ki * e1 + relax * (q1 - u1)
         x2 = state.torque_rated_integral + dt * self.torque_ki * e2 + relax * (q2 - u2)
-        x3 = state.pitch_integral + dt * (gk * self.pitch_ki + self.pitch_ki_aero) * e3 + relax * (th_d - u3)
+        x3 = state.pitch_integral + dt * self._pitch_ki(gk, pitch_meas) * e3 + relax * (th_d - u3)
         # actuator, exact for a held demand, then the smooth rate limit
         if self.actuator_order == 1:
             step = (1.0 - jnp.exp(-dt / self.actuator_time_constant)) * (th_d - state.pitch)
@@ -456,6 +568,6 @@ class VariableSpeedPitchController(AbstractController):
         )
         new = VariableSpeedPitchState(
             speed_filter=z, torque_min_integral=x1, torque_rated_integral=x2,
-            pitch_integral=x3, pitch=pitch, generator_torque=q2, pitch_rate=rate,
+            pitch_integral=x3, pitch=pitch, generator_torque=q2, pitch_rate=rate, wind_speed_filtered=v_f,
         )
         return commands, new

@@ -19,7 +19,9 @@
 **Free rotor** (``Operation.control`` a :class:`~harpy_jax.control.FreeRotor`; ``None`` keeps the
 prescribed mode exactly as it was). The azimuth ψ and the speed Ω are states of the same RK4 step.
 At the start of every step the controller is sampled once (zero-order hold) with the measured
-speed Ω(t_k); the generator torque Q_G and the pitch it returns are held over the step, and its
+speed Ω(t_k) and the wind's ``hub_speed(t_k)`` (the wind measurement of a controller with a
+minimum-pitch table: the schedule's speed for step and ramp winds, the mean speed of a turbulent
+box); the generator torque Q_G and the pitch it returns are held over the step, and its
 state is carried in ``SimState.control``. Inside the step each stage evaluates the aerodynamics at
 its own state and:
 
@@ -373,7 +375,7 @@ def step(model: SimModel, state: SimState, op: Operation):
     cmd = None
     if op.control is not None:
         loop = op.control
-        lstate = loop.measured(state.control, state.rotor_speed)
+        lstate = loop.measured(state.control, state.rotor_speed, wind_speed=op.wind.hub_speed(state.t))
         cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(dt, state.t.dtype))
         state = dataclasses.replace(state, control=None)
     if model.unroll_stages:
@@ -416,7 +418,8 @@ def initial_state(model: SimModel, op: Operation, n_iter: int = 30) -> SimState:
         return _equilibrium(model, op, None, None, n_iter)
     omega0, pitch0, q_g0 = operating_point(model, op)
     state = _equilibrium(model, op, omega0, pitch0, n_iter)
-    lstate = op.control.init(time=state.t, rotor_speed=omega0, pitch=pitch0, generator_torque=q_g0)
+    lstate = op.control.init(time=state.t, rotor_speed=omega0, pitch=pitch0, generator_torque=q_g0,
+                             wind_speed=op.wind.hub_speed(state.t))
     return dataclasses.replace(state, rotor_speed=jnp.asarray(omega0, state.t.dtype), control=lstate)
 
 
@@ -505,7 +508,9 @@ def operating_point(model: SimModel, op: Operation, n_bisect: int = 32, n_newton
     newton, torque, w_zero = _steady_solvers(model, op)
     d = loop.drivetrain
     eta, n_g = d.efficiency, d.gearbox_ratio
-    th_min, th_max = jnp.asarray(c.min_pitch, dtype), jnp.asarray(c.max_pitch, dtype)
+    # the lower pitch limit at the initial wind (the controller's minimum-pitch table, if any)
+    th_min = jnp.asarray(c.min_pitch_at(op.wind.hub_speed(t0)), dtype)
+    th_max = jnp.asarray(c.max_pitch, dtype)
     om_min, om_r = jnp.asarray(c.min_rotor_speed, dtype), jnp.asarray(c.rated_rotor_speed, dtype)
     rated_aero = n_g * c.rated_torque / eta
     w_r = newton(om_r, th_min, w_zero, 30)

@@ -135,7 +135,8 @@ def controller_of(turbine: Turbine, case: Case):
     limits), the torque PI at 0.05 Hz, ζ 0.7; the ``[control]`` options override them. With
     ``pitch_frequency_hz`` or ``pitch_damping`` the pitch gains and the gain schedule are tuned
     instead (:meth:`VariableSpeedPitchController.tuned_for`, appendix D) from the steady BEM's
-    torque (:func:`harpy_jax.aero.steady.steady_state`, ``jax.grad`` of it over pitch).
+    torque (:func:`harpy_jax.control.tuning.steady_torque`, ``jax.grad`` of it over pitch with the
+    wake frozen).
     """
     from ..control import FreeRotor, VariableSpeedPitchController
 
@@ -152,15 +153,10 @@ def controller_of(turbine: Turbine, case: Case):
             common[key] = opts[key]
     torque_kw = dict(torque_frequency=opts.get("torque_frequency_hz", 0.05), torque_damping=opts.get("torque_damping", 0.7))
     if "pitch_frequency_hz" in opts or "pitch_damping" in opts:
-        from ..aero.steady import steady_state, turbine_section_polars
-
-        sp = turbine_section_polars(turbine)
-
-        def torque(v, om, th):
-            return steady_state(turbine, v, om, th, polars=sp).torque_Nm
+        from ..control.tuning import steady_torque
 
         ctrl = VariableSpeedPitchController.tuned_for(
-            turbine, torque, pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
+            turbine, steady_torque(turbine), pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
             pitch_damping=opts.get("pitch_damping", 0.7), dt=case.dt, **torque_kw, **common,
         )
     else:
