@@ -9,7 +9,11 @@ Steady uniform winds from 4 to 25 m/s in 1 m/s steps, all in ONE ``jax.vmap``-ed
 (``from_turbine``: K Ω² (3.99) with λ = 8.5 — the region-2 operating line of the reference
 ``dtu10mw.opt``, Ω R / V = 8.50 at 7–10 m/s (the xlsx's 7.5 would run 12 % slower than the
 references) — and C_P at that λ from the project's own steady BEM, minimum speed 6 rpm, PI torque and gain-scheduled PI pitch KP 1.5, KI 0.64, KK 14°, constant torque above rated,
-pitch rate 8 °/s). Each run starts at the controller's steady operating point
+pitch rate 8 °/s) and, as the DTU controller of the htc files does (its ``wptable``), a minimum
+pitch against the filtered hub wind speed in the minimum-speed region: the C_P-optimal pitch of
+the project's steady BEM at 6 rpm
+(:meth:`~harpy_jax.control.VariableSpeedPitchController.with_min_pitch_schedule`;
+``--no-min-pitch-schedule`` holds 0°). Each run starts at the controller's steady operating point
 (:func:`harpy_jax.sim.model.initial_state`) and the means are taken over the last
 ``--average`` seconds, once settled.
 
@@ -22,6 +26,13 @@ speed [rpm]), ``hawcstab2_wetb/dtu10mw.opt`` (pitch, speed) and ``power_curve/
 DTU_Reference_v1_10MW_178.csv`` (the DTU report: P [kW] aerodynamic, 10.64 MW = 10 MW / 0.94 above
 rated, T [kN]). Targets: power within 2 % at 5–25 m/s, rated (≥ 12 m/s) within 1 %, rotor speed
 2 %, pitch 1°, thrust 3 %.
+
+**Where a difference from the .pwr comes from** (JSON ``decomposition``, per wind): with the
+project's rigid steady BEM (:func:`harpy_jax.aero.steady.steady_state`, uniform axial wind, as
+experiment 007), P_ours / P_ref = (P_BEM(.pwr's Ω, θ) / P_ref) · (P_BEM(our Ω, θ) / P_BEM(.pwr's
+Ω, θ)) · (P_ours / P_BEM(our Ω, θ)): the *aerodynamic model* at HAWCStab2's operating point, the
+*controller's set points* (our mean rotor speed and pitch against HAWCStab2's), and the rest (*the
+simulation*: flexibility, tilt and cone, dynamic inflow and stall settled). Likewise the thrust.
 
 Usage: ``python experiments/003_power_curve.py [--json FILE] [--plot FILE] [--duration S]
 [--average S]``
@@ -63,10 +74,14 @@ def region2_cp(turbine, tsr, wind=8.0):
     return float(steady_state(turbine, wind, om, 0.0).cp)
 
 
-def closed_loop(turbine, case, tsr, cp):
+def closed_loop(turbine, case, tsr, cp, min_pitch_schedule=True):
     """Model and operation of ``case`` with the DTU 10 MW controller closing the loop."""
+    from harpy_jax.control.tuning import steady_torque
+
     model, op = build(turbine, case)
     ctrl = VariableSpeedPitchController.from_turbine(turbine, tsr_opt=tsr, cp_opt=cp)
+    if min_pitch_schedule:
+        ctrl = ctrl.with_min_pitch_schedule(steady_torque(turbine))
     op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(turbine, ctrl), is_leaf=lambda x: x is None)
     return model, op
 
@@ -139,6 +154,41 @@ def compare(res, wind):
     return out
 
 
+def decompose(res, turbine):
+    """Per wind of the .pwr (5–25 m/s): the relative power and thrust differences split into the
+    aerodynamic model, the controller's set points and the simulation (module docstring)."""
+    from harpy_jax.aero.steady import steady_state, turbine_section_polars
+
+    path = RES / "hawcstab2_wetb" / "dtu10mw_v1.pwr"
+    if not path.is_file():
+        return None
+    ref = read_pwr(path)
+    sp = turbine_section_polars(turbine)
+    w = np.asarray(res["wind_m_s"])
+    rows = []
+    for k, v in enumerate(ref["wind"]):
+        i = np.nonzero(np.isclose(w, v))[0]
+        if v < 5.0 - 1e-9 or not i.size:
+            continue
+        i = int(i[0])
+        b_ref = steady_state(turbine, v, ref["rpm"][k] * math.pi / 30, math.radians(ref["pitch_deg"][k]), polars=sp)
+        b_our = steady_state(turbine, v, res["rotor_speed_rpm"][i] * math.pi / 30, math.radians(res["pitch_deg"][i]),
+                             polars=sp)
+        row = {"wind_m_s": float(v)}
+        for key, ours, b1, b0, r in (("power", res["power_W"][i], float(b_our.power_W), float(b_ref.power_W),
+                                      ref["power_W"][k]),
+                                     ("thrust", res["thrust_N"][i], float(b_our.thrust_N), float(b_ref.thrust_N),
+                                      ref["thrust_N"][k])):
+            row[f"{key}_total_pct"] = 100 * (ours / r - 1.0)
+            row[f"{key}_aero_model_pct"] = 100 * (b0 / r - 1.0)
+            row[f"{key}_controller_pct"] = 100 * (b1 / b0 - 1.0)
+            row[f"{key}_simulation_pct"] = 100 * (ours / b1 - 1.0)
+        row["pitch_diff_deg"] = res["pitch_deg"][i] - ref["pitch_deg"][k]
+        row["rotor_speed_diff_pct"] = 100 * (res["rotor_speed_rpm"][i] / ref["rpm"][k] - 1.0)
+        rows.append(row)
+    return rows
+
+
 def plot(res, cmp_refs, path):
     import matplotlib
 
@@ -182,6 +232,8 @@ def main(argv=None):
                     help="region-2 tip-speed ratio of K (3.99); default 8.5, the operating line of dtu10mw.opt")
     ap.add_argument("--cp", type=float, default=None,
                     help="C_P of K (3.99); default: the project's steady BEM at --tsr, 8 m/s, pitch 0")
+    ap.add_argument("--no-min-pitch-schedule", action="store_true",
+                    help="hold the minimum pitch at 0 deg (no table against the wind speed)")
     args = ap.parse_args(argv)
 
     t_start = time.time()
@@ -190,7 +242,8 @@ def main(argv=None):
         turbine = with_sections(turbine, args.sections)
     case = Case(duration=args.duration, wind_speed=8.0, flexible=not args.rigid, shear_exponent=0.0)
     cp = region2_cp(turbine, args.tsr) if args.cp is None else args.cp
-    model, op = closed_loop(turbine, case, args.tsr, cp)
+    model, op = closed_loop(turbine, case, args.tsr, cp, not args.no_min_pitch_schedule)
+    ctrl = op.control.controller
     n_steps = case.n_steps
     n_avg = int(round(args.average / case.dt))
     winds = jnp.asarray(args.winds)
@@ -226,9 +279,14 @@ def main(argv=None):
         "all_finite": bool(np.all(m["finite"])),
     }
     res["comparison"] = compare(res, w)
+    res["decomposition"] = decompose(res, turbine)
     res["settings"] = {"duration_s": args.duration, "average_s": args.average, "dt": case.dt,
                        "flexible": not args.rigid, "sections": int(turbine.planform.span.shape[0]),
-                       "controller": f"VariableSpeedPitchController.from_turbine(tsr_opt={args.tsr}, cp_opt={cp:.5f})",
+                       "controller": f"VariableSpeedPitchController.from_turbine(tsr_opt={args.tsr}, cp_opt={cp:.5f})"
+                       + ("" if args.no_min_pitch_schedule else ".with_min_pitch_schedule(steady BEM)"),
+                       "min_pitch_schedule": None if not ctrl.has_min_pitch_schedule else {
+                           "wind_m_s": np.asarray(ctrl.min_pitch_wind).tolist(),
+                           "pitch_deg": np.degrees(np.asarray(ctrl.min_pitch_table)).tolist()},
                        "batch": "one jax.vmap over the wind speeds", "wall_s_compile_and_run": wall,
                        "wall_s_total": time.time() - t_start,
                        "machine": "2-core CPU shared by ~7 engineers (timings indicative)"}
@@ -238,6 +296,13 @@ def main(argv=None):
               f"{res['rotor_speed_rpm'][i]:6.3f} {res['pitch_deg'][i]:6.2f} {res['thrust_N'][i] / 1e3:7.1f} "
               f"{res['cp'][i]:6.4f}")
     print("misses:", *res["comparison"]["misses"], sep="\n  ")
+    if res["decomposition"]:
+        print("power / thrust vs .pwr [%]: total = aero model + controller set points + simulation (products)")
+        for r in res["decomposition"]:
+            print(f"{r['wind_m_s']:5.1f}  P {r['power_total_pct']:+6.2f} = {r['power_aero_model_pct']:+6.2f} "
+                  f"{r['power_controller_pct']:+6.2f} {r['power_simulation_pct']:+6.2f}   T {r['thrust_total_pct']:+6.2f}"
+                  f" = {r['thrust_aero_model_pct']:+6.2f} {r['thrust_controller_pct']:+6.2f} "
+                  f"{r['thrust_simulation_pct']:+6.2f}   dθ {r['pitch_diff_deg']:+5.2f}°")
     print(f"wall {wall:.0f} s (compile + run)")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2) + "\n")

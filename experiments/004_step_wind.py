@@ -14,11 +14,13 @@ step-wind case from 8 to 20 m/s, and small steps for the pitch loop's closed-loo
   design ζ.
 
 Controller: :meth:`harpy_jax.control.VariableSpeedPitchController.tuned_for` with the project's
-steady BEM torque (:func:`harpy_jax.aero.steady.steady_state`, rigid rotor): K from its λ_opt and
-C_P,opt, the pitch schedule fitted from ``jax.grad`` of its torque over pitch (3.117), K_P, K_I
-placing the pitch loop's poles at 0.06 Hz and ζ = 0.7 (DTU's design values) with the speed
-filter's, the actuator's and half a sample's lags, the aerodynamic damping −∂Q/∂Ω compensated;
-torque loop 0.05 Hz / 0.7; constant torque above rated; pitch 0–25°, 8 °/s.
+steady BEM torque (:func:`harpy_jax.control.tuning.steady_torque`, rigid rotor): K from its λ_opt
+and C_P,opt, the pitch schedule fitted from ``jax.grad`` of its torque over pitch with the wake
+frozen (3.117; ``--wake equilibrium`` for the quasi-static derivative, which gives K₁ ≈ 0.6° and a
+limit cycle at 12–15 m/s), K_P, K_I placing the pitch loop's poles at 0.06 Hz and ζ = 0.7 (DTU's
+design values) with the speed filter's, the actuator's and half a sample's lags, the aerodynamic
+damping −∂Q/∂Ω compensated (scheduled linearly in pitch); torque loop 0.05 Hz / 0.7; constant
+torque above rated; pitch 0–25°, 8 °/s.
 
 Usage: ``python experiments/004_step_wind.py [--json FILE] [--plot FILE] [--step-duration S]``
 """
@@ -89,23 +91,22 @@ def main(argv=None):
     ap.add_argument("--sections", type=int, default=0, help="resample the blade to N sections (0: the turbine's 40)")
     ap.add_argument("--rigid", action="store_true")
     ap.add_argument("--skip-staircase", action="store_true")
+    ap.add_argument("--wake", default="frozen", choices=("frozen", "equilibrium"),
+                    help="wake of the derivatives the gain schedule and pitch gains are fitted from")
     args = ap.parse_args(argv)
     t_start = time.time()
 
     turbine = hj.load_turbine("dtu_10mw")
     if args.sections:
         turbine = with_sections(turbine, args.sections)
-    from harpy_jax.aero.steady import steady_state, turbine_section_polars
+    from harpy_jax.control.tuning import steady_torque
 
-    sp = turbine_section_polars(turbine)
-
-    def torque(v, om, th):
-        return steady_state(turbine, v, om, th, polars=sp).torque_Nm
+    torque = steady_torque(turbine)
 
     zeta_design, f_design = 0.7, 0.06
     dt = 0.02
     ctrl = VariableSpeedPitchController.tuned_for(turbine, torque, pitch_frequency=f_design, pitch_damping=zeta_design,
-                                                  dt=dt)
+                                                  dt=dt, wake=args.wake)
     case = Case(duration=10.0, dt=dt, wind_speed=8.0, flexible=not args.rigid)
     model, op = build(turbine, case)
     op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(turbine, ctrl), is_leaf=lambda x: x is None)
@@ -122,10 +123,13 @@ def main(argv=None):
 
     result = {"settings": {"dt": dt, "flexible": not args.rigid, "sections": int(turbine.planform.span.shape[0]),
                            "design_zeta": zeta_design, "design_f_hz": f_design,
-                           "controller": "VariableSpeedPitchController.tuned_for(steady BEM, 0.06 Hz, 0.7, dt)",
+                           "controller": f"VariableSpeedPitchController.tuned_for(steady BEM, 0.06 Hz, 0.7, dt, wake={args.wake!r})",
                            "pitch_kp": float(ctrl.pitch_kp), "pitch_ki": float(ctrl.pitch_ki),
                            "pitch_kp_aero": float(ctrl.pitch_kp_aero), "pitch_ki_aero": float(ctrl.pitch_ki_aero),
+                           "pitch_kp_aero_slope": float(ctrl.pitch_kp_aero_slope),
+                           "pitch_ki_aero_slope": float(ctrl.pitch_ki_aero_slope),
                            "kk1_deg": float(math.degrees(1.0 / ctrl.inv_k1)) if float(ctrl.inv_k1) else None,
+                           "kk2_deg2": float(math.degrees(1.0) ** 2 / ctrl.inv_k2) if float(ctrl.inv_k2) else None,
                            "machine": "2-core CPU shared by ~7 engineers (timings indicative)"}}
 
     # -- small steps (one vmapped batch)

@@ -70,7 +70,7 @@ def main(argv=None):
     def design(zeta, constant_power):
         return hc.VariableSpeedPitchController.tuned_for(
             turb, rotor.aero_torque, pitch_frequency=0.06, pitch_damping=zeta, constant_power=constant_power, dt=DT,
-            max_pitch=MAX_PITCH,
+            max_pitch=MAX_PITCH, wake=None,  # Heier's C_P surface has no wake to freeze
         )
 
     # -- damping from small steps
