@@ -340,3 +340,31 @@ def test_step_11_to_12_recovers_rated_speed_without_a_limit_cycle(small):
     assert 0.0 < float(np.max(pitch)) < th_12 + math.radians(2.0)  # no overshoot towards feather
     om_eq, pitch_eq = (np.asarray(x) for x in go(ctrls["equilibrium"]))
     assert np.max(np.abs(om_eq[after] / om_r - 1.0)) > 0.1 and float(np.max(pitch_eq)) > math.radians(15.0)
+
+
+@pytest.mark.slow
+def test_minimum_pitch_table_in_the_closed_loop_at_5_m_s(small):
+    """With the minimum-pitch table (C_P-optimal pitch at 6 rpm, the DTU controller's wptable) the
+    free rotor at 5 m/s starts and stays at Ω_min with the table's pitch (the simulator passes the
+    hub wind as the measurement), and its aerodynamic power is that of the independent steady BEM
+    there (1 %; measured −0.50 %: at λ = 11.2 the annuli are heavily loaded, where the simulator's
+    and the steady BEM's induction solutions differ most; 8 m/s agrees to 0.5 %, test above), and
+    more than the steady BEM's at 0° (what the loop held before: HAWCStab2's .opt pitches to 1.52°
+    at 5 m/s). One compilation (~1 min): slow."""
+    from harpy_jax.aero.steady import steady_state
+    from harpy_jax.control.tuning import steady_torque
+
+    ctrl = VariableSpeedPitchController.from_turbine(small, tsr_opt=7.5, cp_opt=0.4679)
+    ctrl = ctrl.with_min_pitch_schedule(steady_torque(small))
+    case = Case(duration=10.0, wind_speed=5.0, tilt=0.0, cone=0.0)
+    model, op = _closed(small, case, ctrl)
+    s0, out, _ = jax.jit(lambda o: run(model, initial_state(model, o), o, 250))(op)
+    th_5 = float(ctrl.min_pitch_at(5.0))
+    assert th_5 > math.radians(1.0)
+    om_min = float(small.controller.min_rotor_speed)
+    np.testing.assert_allclose(np.asarray(out["rotor_speed"]), om_min, rtol=2e-3)
+    np.testing.assert_allclose(np.asarray(out["pitch"]), th_5, atol=math.radians(0.01))
+    p = float(np.mean(out["aero_power"][-50:]))
+    om = float(np.mean(out["rotor_speed"][-50:]))
+    np.testing.assert_allclose(p, float(steady_state(small, 5.0, om, th_5).power_W), rtol=1e-2)
+    assert p > 1.05 * float(steady_state(small, 5.0, om, 0.0).power_W)  # the BEM gains 10.6 % (7 sections)
