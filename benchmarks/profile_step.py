@@ -3,7 +3,8 @@
     python benchmarks/profile_step.py [--dtype float64] [--n 2000] [--rigid] [--json FILE]
 
 Each piece (polar lookup, kinematics, wind, unsteady-BEM evaluation, structural accelerations,
-the integrated loads and the structural blade-root moments, the whole right-hand side, one RK4 step) runs ``--n`` times inside one jitted ``fori_loop`` whose
+the integrated loads and the structural blade-root moments, the whole right-hand side, one RK4
+step) runs ``--n`` times inside one jitted ``fori_loop`` whose
 carry feeds the piece's output back into its input (so XLA cannot hoist it), and the mean time per
 call is reported (the fastest of ``--repeat`` runs) in µs of wall-clock and of process CPU time (after one compiling call; on a shared
 machine the CPU time is the steadier figure). Thesis load case 2.0 (DTU 10 MW, 40 sections).
@@ -136,7 +137,8 @@ def main(argv=None) -> int:
     def f_root(s):
         mom = sm.blade_root_moments(model, s, loads0, omega, jnp.zeros_like(omega), s.qd)
         tot = jnp.sum(mom["root_mx"]) + jnp.sum(mom["root_my"])
-        return eqx.tree_at(lambda x: (x.azimuth, x.q, x.qd), s, (s.azimuth + eps * tot, s.q + eps * tot, s.qd + eps * tot))
+        return eqx.tree_at(lambda x: (x.azimuth, x.q, x.qd), s,
+                           (s.azimuth + eps * tot, s.q + eps * tot, s.qd + eps * tot))
 
     res["blade_root_moments"] = timed("blade-root moments (outputs)", f_root, state)
 

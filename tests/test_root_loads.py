@@ -247,3 +247,43 @@ def test_root_moment_gradients_match_central_differences(turbine):
             e[i] = h
             fd = (float(fj(x + e)) - float(fj(x - e))) / (2 * h)
             np.testing.assert_allclose(g[i], fd, rtol=1e-6, atol=1e-7 * abs(float(fj(x))))
+
+
+@pytest.mark.slow
+def test_flexible_free_vibration_with_the_simulators_fe_modes(turbine):
+    """The free-vibration check with the simulator's own finite-element modes
+    (``structural_inputs``). These are orthogonal under the FE model's consistent mass matrix
+    (with rotary inertia, torsion, centre-of-mass offsets), not under the generated model's
+    ∫ m (φ_ix φ_jx + φ_iy φ_jy) dz over the stations, whose normalised off-diagonal is up to
+    ε = 6.7e-3 (1st/2nd flap); the coupling enters q̈ = −M⁻¹ K q, so q̈_k departs from −ω_k² q_k
+    at first order in ε, and the force-summation and mode-displacement moments agree to that
+    order, not to round-off (measured, one mode excited at a time: 0.35 %, 0.12 %, 1.35 % of the
+    largest moment). Tolerance: 3 ε of the largest moment."""
+    from harpy_jax.sim.structure import FlexibleKinematics, structural_inputs
+    from harpy_jax.structure.modes import blade_modes
+
+    t = _geometry(turbine, math.radians(5.0), math.radians(2.5))
+    integrals, sections, _ = structural_inputs(t)
+    modes = blade_modes(t, 3)
+    phi_x, phi_y = np.asarray(modes.phi_x), np.asarray(modes.phi_y)
+    omega = np.asarray(integrals.omega)
+    params = StructuralParams.from_turbine(t, gravity=0.0)
+    params = eqx.tree_at(lambda p: p.blade_offset, params, jnp.asarray([2 * math.pi * b / 3 for b in range(3)]))
+    kin = FlexibleKinematics(params=params, integrals=integrals, sections=sections, damping=jnp.zeros((14,)),
+                             active=tuple(range(9)), coefficients=gen.coefficients(params, integrals))
+    m = np.asarray(integrals.mass)
+    mm = m[4:7, 4:7] + m[7:10, 7:10]
+    eps = np.max(np.abs(mm - np.diag(np.diag(mm))) / np.sqrt(np.outer(np.diag(mm), np.diag(mm))))
+    assert eps < 1e-2
+    span, mass, _, _ = _st(t)
+    sx = np.trapezoid(mass * span * phi_x, span, axis=-1)
+    sy = np.trapezoid(mass * span * phi_y, span, axis=-1)
+    f4 = jnp.zeros((3, t.planform.span.shape[0], 3))
+    tol = 3 * eps
+    for k in range(3):
+        q = np.zeros(14)
+        q[k] = 1.0  # blade 1, mode k
+        qdd = kin.accelerations(jnp.asarray(q), jnp.zeros((14,)), jnp.zeros(()), jnp.zeros(()), jnp.asarray(0.3), f4)
+        mom = _inertial(_model(t, kin), _state(0.3, q, np.zeros(14)), 0.0, 0.0, qdd)[0]
+        ref = np.asarray([-omega[k] ** 2 * sy[k], omega[k] ** 2 * sx[k]])
+        np.testing.assert_allclose(mom, ref, atol=tol * np.max(np.abs(ref)))
