@@ -287,3 +287,41 @@ def test_flexible_free_vibration_with_the_simulators_fe_modes(turbine):
         mom = _inertial(_model(t, kin), _state(0.3, q, np.zeros(14)), 0.0, 0.0, qdd)[0]
         ref = np.asarray([-omega[k] ** 2 * sy[k], omega[k] ** 2 * sx[k]])
         np.testing.assert_allclose(mom, ref, atol=tol * np.max(np.abs(ref)))
+
+
+def test_still_air_runs_are_finite_and_parked_moment_is_gravity(turbine):
+    """Still air (V = 0), parked and spinning, through the whole time step (equilibrium start,
+    RK4, outputs): every channel finite (the skew angle of a zero velocity and φ of a zero relative
+    velocity are guarded), C_P = C_T = 0, no aerodynamic force when parked, and the parked blade-1
+    edgewise root moment at ψ = 0 (pointing down) is zero while blade 2 (ψ = 2π/3) carries
+    −g sin ψ_b ∫ m (r − r_root) dr as in the analytic test above; the gradient of the mean
+    flapwise root moment with respect to Ω at Ω = 0 is finite."""
+    from harpy_jax.sim.case import Case
+    from harpy_jax.sim.simulate import build, run
+
+    t = _geometry(with_sections(turbine, 5), 0.0, 0.0)
+    span, m, _, _ = _st(t)
+    first = np.trapezoid(m * span, span)
+    for omega in (0.0, 0.5):
+        model, op = build(t, Case(wind_speed=0.0, rotor_speed=omega, tilt=0.0, cone=0.0, duration=0.1))
+        _, out, _ = run(model, sm.initial_state(model, op), op, 3)
+        bad = [k for k, v in out.items() if not np.all(np.isfinite(np.asarray(v)))]
+        assert bad == [], f"non-finite channels at V = 0, Ω = {omega}: {bad}"
+        np.testing.assert_array_equal(np.asarray(out["cp"]), 0.0)
+        np.testing.assert_array_equal(np.asarray(out["ct"]), 0.0)
+        if omega == 0.0:
+            np.testing.assert_allclose(np.asarray(out["root_my_aero"]), 0.0, atol=1e-9)
+            np.testing.assert_allclose(np.asarray(out["root_my"])[0, 0], 0.0, atol=1e-9 * G * first)
+            np.testing.assert_allclose(np.asarray(out["root_my"])[0, 1],
+                                       -G * math.sin(2 * math.pi / 3) * first, rtol=1e-9)
+
+    model, op = build(t, Case(wind_speed=0.0, rotor_speed=0.0, tilt=0.0, cone=0.0, duration=0.1))
+    s0 = sm.initial_state(model, op)
+
+    def mean_flap(om):  # the time loop's gradient (the start state held fixed)
+        o = eqx.tree_at(lambda o: o.rotor_speed, op, type(op.rotor_speed).constant(om, jnp.float64))
+        _, out, _ = run(model, s0, o, 2)
+        return jnp.mean(out["root_mx"])
+
+    g = jax.grad(mean_flap)(jnp.asarray(0.0))
+    assert np.isfinite(float(g))

@@ -83,9 +83,12 @@ def _split(v, n_hat):
 
 def angle_to_axis(v: Float[Array, "... 3"], n_hat: Float[Array, "... 3"]) -> Float[Array, "..."]:
     """acos(n̂·v / |v|) in [0, π], computed as atan2(|v − (n̂·v) n̂|, n̂·v): exact near 0 and π and
-    NaN-free (zero gradient of the in-plane norm) when v is along the axis."""
+    NaN-free (zero gradient of the in-plane norm) when v is along the axis; 0 with a zero
+    gradient at v = 0 (a still rotor in still air), where atan2(0, 0)'s derivative is 0/0."""
     axial, inplane = _split(v, n_hat)
-    return jnp.arctan2(_safe_norm(inplane), axial)
+    s = _safe_norm(inplane)
+    ok = s * s + axial * axial > 1e-30
+    return jnp.where(ok, jnp.arctan2(jnp.where(ok, s, 0.0), jnp.where(ok, axial, 1.0)), 0.0)
 
 
 def yaw_angle(u0: Float[Array, "... 3"], n_hat: Float[Array, "... 3"] = _Y) -> Float[Array, "..."]:

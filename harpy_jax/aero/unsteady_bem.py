@@ -225,7 +225,7 @@ def evaluate(
     v_rel_sq = ux * ux + uy * uy
     v_ok = v_rel_sq > 1e-12
     v_rel = jnp.where(v_ok, jnp.sqrt(jnp.where(v_ok, v_rel_sq, 1.0)), 0.0)
-    phi = jnp.arctan2(uy, -ux)
+    phi = jnp.where(v_ok, jnp.arctan2(jnp.where(v_ok, uy, 0.0), jnp.where(v_ok, -ux, 1.0)), 0.0)
     alpha = phi - (pitch + twist)
     v_rel_safe = jnp.where(v_ok, v_rel, 1.0)
     sin_phi = jnp.where(v_ok, uy / v_rel_safe, 0.0)

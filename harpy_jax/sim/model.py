@@ -384,6 +384,7 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         return d_state
     area = jnp.pi * tb.rotor.tip_radius**2
     q_dyn = 0.5 * model.bem.rho * area * v0**2
+    v_ok = jnp.abs(v0) > 1e-6  # C_P, C_T are 0 in still air (double where: no NaN gradient)
     outputs = {
         "time": state.t,
         "azimuth": state.azimuth,
@@ -392,8 +393,8 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         "wind_speed": v0,
         **loads,
         **blade_root_moments(model, state, loads, omega, omega_dot, qdd),
-        "cp": loads["aero_power"] / (q_dyn * v0),
-        "ct": loads["thrust"] / q_dyn,
+        "cp": jnp.where(v_ok, loads["aero_power"] / jnp.where(v_ok, q_dyn * v0, 1.0), 0.0),
+        "ct": jnp.where(v_ok, loads["thrust"] / jnp.where(v_ok, q_dyn, 1.0), 0.0),
         "tip_edge": kin.tip_deflection4[:, 0],
         "tip_flap": kin.tip_deflection4[:, 1],
         "tower_top_x": kin.tower_top0[0],

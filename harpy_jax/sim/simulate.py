@@ -43,8 +43,8 @@ CHANNELS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "aero_power": ("W", (), "aerodynamic power, shaft torque × Ω"),
     "thrust": ("N", (), "rotor thrust along the shaft axis"),
     "shaft_torque": ("N m", (), "aerodynamic torque about the shaft axis (driving positive)"),
-    "cp": ("1", (), "power coefficient P / (½ ρ π R² V³)"),
-    "ct": ("1", (), "thrust coefficient T / (½ ρ π R² V²)"),
+    "cp": ("1", (), "power coefficient P / (½ ρ π R² V³); 0 in still air"),
+    "ct": ("1", (), "thrust coefficient T / (½ ρ π R² V²); 0 in still air"),
     "root_mx": ("N m", ("blade",), "blade-root moment about x4 (flapwise bending), structural: aerodynamic + "
                 "gravity + inertial loads outboard of the root (HAWC2 MomentMx Mbdy:blade1 nodenr:1; "
                 "model.blade_root_moments)"),
