@@ -20,6 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(default: none for the built-in case, else the case file's name without .toml)")
     parser.add_argument("--duration", type=float, default=None, help="override the simulated time [s]")
     parser.add_argument("--rigid", action="store_true", help="switch the flexible structure off")
+    parser.add_argument("--integrator", choices=("rk4", "newmark"), default=None,
+                        help="override the case's time integrator (newmark: implicit Newmark-beta, for stiff structures)")
+    parser.add_argument("--all-dofs", action="store_true",
+                        help="keep the DOFs too stiff for an explicit step active (lock_stiff_dofs = false; with --integrator newmark)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -74,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
         case = case.replace(duration=args.duration)
     if args.rigid:
         case = case.replace(flexible=False)
+    if args.integrator is not None:
+        case = case.replace(integrator=args.integrator)
+    if args.all_dofs:
+        case = case.replace(lock_stiff_dofs=False)
     turbine = load_turbine(case.turbine)
     col = Collector(case, turbine.planform.span)
     error = None

@@ -6,6 +6,12 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
     turbine = "dtu_10mw"          # a built-in turbine or a path to a turbine folder
     duration = 100.0              # simulated time [s]
     dt = 0.02                     # time step [s]
+    integrator = "rk4"            # "rk4" (explicit) | "newmark" (implicit Newmark-β, for stiff structures)
+
+    [newmark]                     # only with integrator = "newmark"
+    gamma = 0.5                   # γ (0.5: no numerical damping; > 0.5 damps high frequencies)
+    beta = 0.25                   # β (default 0.25 for γ = 0.5, else (γ + 0.5)²/4); needs β >= γ/2
+    iterations = 4                # modified-Newton corrections per step (fixed)
 
     [wind]
     kind = "uniform"              # "uniform" | "shear" (steady), "step" | "ramp" (time series)
@@ -50,6 +56,8 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
 
     [structure]
     flexible = false
+    lock_stiff_dofs = true        # lock DOFs too stiff for an explicit step (ω dt > 1); false keeps
+                                  #   all DOFs active (use with integrator = "newmark")
 
     [output]
     spanwise_times = [100.0]      # times [s] at which spanwise α, φ, lift, ... are kept
@@ -70,7 +78,7 @@ from .._errors import InputError
 
 _SECTIONS = {
     "": {"name", "turbine", "duration", "dt", "description", "wind", "operation", "geometry",
-         "aero", "structure", "output", "control"},
+         "aero", "structure", "output", "control", "integrator", "newmark"},
     "wind": {"kind", "speed", "yaw", "yaw_deg", "shear_exponent", "times", "speeds", "start_speed",
              "end_speed", "start_time", "end_time"},
     "control": {"controller", "constant_power", "tsr_opt", "cp_opt", "torque_frequency_hz", "torque_damping",
@@ -78,7 +86,8 @@ _SECTIONS = {
     "operation": {"rotor_speed", "rotor_speed_rpm", "pitch", "pitch_deg"},
     "geometry": {"tilt", "tilt_deg", "cone", "cone_deg"},
     "aero": {"dynamic_inflow", "dynamic_stall", "tip_loss", "glauert", "skew", "inflow_model"},
-    "structure": {"flexible"},
+    "structure": {"flexible", "lock_stiff_dofs"},
+    "newmark": {"gamma", "beta", "iterations"},
     "output": {"spanwise_times"},
 }
 
@@ -111,6 +120,12 @@ class Case:
         control: "none" (Ω and pitch prescribed) or "dtu_10mw" (free rotor, controller
             :meth:`VariableSpeedPitchController.from_turbine` with the DTU 10 MW defaults).
         control_options: ``(key, value)`` pairs of the ``[control]`` table (module docstring).
+        integrator: "rk4" (explicit, :func:`harpy_jax.sim.model.step`) or "newmark" (implicit
+            Newmark-β, :mod:`harpy_jax.sim.newmark`).
+        newmark_gamma, newmark_beta, newmark_iterations: the Newmark options (β None: ¼ for
+            γ = ½, else (γ + ½)²/4).
+        lock_stiff_dofs: lock the structural DOFs too stiff for an explicit step (ω dt > 1,
+            :func:`harpy_jax.sim.structure.flexible_kinematics`); False keeps all active.
     """
 
     name: str = "case"
@@ -136,6 +151,11 @@ class Case:
     wind_series: tuple | None = None
     control: str = "none"
     control_options: tuple = ()
+    integrator: str = "rk4"
+    newmark_gamma: float = 0.5
+    newmark_beta: float | None = None
+    newmark_iterations: int = 4
+    lock_stiff_dofs: bool = True
 
     @property
     def n_steps(self) -> int:
@@ -144,10 +164,25 @@ class Case:
     def replace(self, **kw) -> "Case":
         return dataclasses.replace(self, **kw)
 
+    def scheme(self):
+        """``"rk4"`` or the :class:`~harpy_jax.sim.newmark.Newmark` options of this case."""
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"Case.integrator: expected one of {list(INTEGRATORS)}, got {self.integrator!r}")
+        if self.integrator == "rk4":
+            return "rk4"
+        from .newmark import Newmark
+
+        if self.newmark_beta is None:
+            if self.newmark_gamma == 0.5:
+                return Newmark(gamma=0.5, beta=0.25, n_iter=self.newmark_iterations)
+            return Newmark.damped(self.newmark_gamma, n_iter=self.newmark_iterations)
+        return Newmark(beta=self.newmark_beta, gamma=self.newmark_gamma, n_iter=self.newmark_iterations)
+
 
 _DEG = math.pi / 180.0
 
 CONTROLLERS = ("none", "dtu_10mw")
+INTEGRATORS = ("rk4", "newmark")
 
 # Table 51 of the thesis: 8 m/s, Ω = 0.673 rad/s, pitch 0, dynamic inflow and stall on.
 THESIS_CASES: dict[str, dict] = {
@@ -234,7 +269,7 @@ def read_case(path: str | Path) -> Case:
     for key in data:
         if key not in _SECTIONS[""]:
             raise InputError(path, key, f"one of {sorted(_SECTIONS[''])}")
-    for sec in ("wind", "operation", "geometry", "aero", "structure", "output", "control"):
+    for sec in ("wind", "operation", "geometry", "aero", "structure", "output", "control", "newmark"):
         if sec in data:
             if not isinstance(data[sec], dict):
                 raise InputError(path, sec, "a table [" + sec + "]", data[sec])
@@ -315,8 +350,25 @@ def read_case(path: str | Path) -> Case:
             kw[key] = value
             continue
         kw[key] = _bool(path, f"aero.{key}", value)
-    if "flexible" in data.get("structure", {}):
-        kw["flexible"] = _bool(path, "structure.flexible", data["structure"]["flexible"])
+    for key in ("flexible", "lock_stiff_dofs"):
+        if key in data.get("structure", {}):
+            kw[key] = _bool(path, f"structure.{key}", data["structure"][key])
+    if "integrator" in data:
+        if data["integrator"] not in INTEGRATORS:
+            raise InputError(path, "integrator", f"one of {list(INTEGRATORS)}", data["integrator"])
+        kw["integrator"] = data["integrator"]
+    nm = data.get("newmark", {})
+    if nm and kw.get("integrator", "rk4") != "newmark":
+        raise InputError(path, "integrator", "'newmark' for the [newmark] options", kw.get("integrator", "rk4"))
+    if "gamma" in nm:
+        kw["newmark_gamma"] = _number(path, "newmark.gamma", nm["gamma"])
+    if "beta" in nm:
+        kw["newmark_beta"] = _number(path, "newmark.beta", nm["beta"])
+    if "iterations" in nm:
+        it = nm["iterations"]
+        if isinstance(it, bool) or not isinstance(it, int) or it < 1:
+            raise InputError(path, "newmark.iterations", "an integer >= 1", it)
+        kw["newmark_iterations"] = it
     out = data.get("output", {})
     if "spanwise_times" in out:
         times = out["spanwise_times"]
@@ -342,6 +394,11 @@ def read_case(path: str | Path) -> Case:
                          "none")
     kw["control_options"] = tuple(opts)
     case = Case(**kw)
+    if case.newmark_gamma < 0.5:
+        raise InputError(path, "newmark.gamma", "a number >= 0.5 (unconditionally stable)", case.newmark_gamma)
+    if case.newmark_beta is not None and not 0.5 * case.newmark_gamma <= case.newmark_beta <= 1.0:
+        raise InputError(path, "newmark.beta", f"gamma/2 <= beta <= 1 (unconditionally stable; gamma = "
+                         f"{case.newmark_gamma})", case.newmark_beta)
     if case.n_steps < 1:
         raise InputError(path, "duration", "at least one time step (duration >= dt)", case.duration)
     for t in case.spanwise_times:

@@ -143,6 +143,9 @@ class SimModel(eqx.Module):
         dt: time step [s] (static).
         unroll_stages: RK4 stages written out (fastest to run) or as a scan (a quarter of the
             compile time; the flexible model's default).
+        integrator: ``"rk4"`` (:func:`step`) or a :class:`harpy_jax.sim.newmark.Newmark` (the
+            implicit Newmark-β step for stiff structures, :func:`harpy_jax.sim.newmark.step`),
+            static.
     """
 
     turbine: Turbine
@@ -151,6 +154,7 @@ class SimModel(eqx.Module):
     kinematics: AbstractKinematics = RigidKinematics()
     dt: float = eqx.field(static=True, default=0.02)
     unroll_stages: bool = eqx.field(static=True, default=True)
+    integrator: object = eqx.field(static=True, default="rk4")
 
     @property
     def n_blades(self) -> int:
@@ -362,20 +366,32 @@ def _axpy(alpha, x, y):
     return jax.tree_util.tree_map(lambda xi, yi: yi + alpha * xi, x, y)
 
 
+def sample_controller(model: SimModel, state: SimState, op: Operation):
+    """``(cmd, loop state, state without it)``: the free rotor's controller sampled once at the
+    start of a step with the speed measured at ``state.t`` (zero-order hold over the step);
+    ``(None, None, state)`` for a prescribed rotor."""
+    if op.control is None:
+        return None, None, state
+    loop = op.control
+    lstate = loop.measured(state.control, state.rotor_speed)
+    cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(model.dt, state.t.dtype))
+    return cmd, lstate, dataclasses.replace(state, control=None)
+
+
 def step(model: SimModel, state: SimState, op: Operation):
     """One classical RK4 step of length ``model.dt``: ``(state, op) -> (state, (outputs, spanwise))``.
 
     The outputs are those of the first stage, i.e. at the start of the step (time ``state.t``).
     With a free rotor the controller is sampled first, with the speed measured at ``state.t``,
-    and its commands are held over the step (zero-order hold).
+    and its commands are held over the step (zero-order hold). A model whose ``integrator`` is a
+    :class:`~harpy_jax.sim.newmark.Newmark` takes the implicit Newmark-β step instead.
     """
+    if model.integrator != "rk4":
+        from .newmark import step as newmark_step
+
+        return newmark_step(model, state, op)
     dt = model.dt
-    cmd = None
-    if op.control is not None:
-        loop = op.control
-        lstate = loop.measured(state.control, state.rotor_speed)
-        cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(dt, state.t.dtype))
-        state = dataclasses.replace(state, control=None)
+    cmd, lstate, state = sample_controller(model, state, op)
     if model.unroll_stages:
         k1, out, span = rates(model, state, op, cmd)
         k2, _, _ = rates(model, _axpy(0.5 * dt, k1, state), op, cmd)

@@ -106,10 +106,11 @@ def build(turbine: Turbine, case: Case, *, bem: UnsteadyBEM | None = None):
         from .structure import flexible_kinematics
 
         omega0 = case.rotor_speed[1][0] if isinstance(case.rotor_speed, tuple) else case.rotor_speed
-        kw["kinematics"], _note = flexible_kinematics(turbine, case.dt, omega=omega0)
+        kw["kinematics"], _note = flexible_kinematics(turbine, case.dt, omega=omega0,
+                                                      max_omega_dt=1.0 if case.lock_stiff_dofs else math.inf)
         kw["unroll_stages"] = False
     model = SimModel(turbine=turbine, polars=sp, bem=bem if bem is not None else bem_options(case),
-                     dt=case.dt, **kw)
+                     dt=case.dt, integrator=case.scheme(), **kw)
     speed = jnp.asarray(case.wind_speed, dtype)
     yaw = jnp.asarray(case.wind_yaw, dtype)
     # Always the power-law family (exponent 0 is the uniform wind): one pytree structure for every
@@ -171,7 +172,7 @@ def controller_of(turbine: Turbine, case: Case):
 
 
 def run(model: SimModel, state: SimState, op: Operation, n_steps: int, snap_steps=None):
-    """``n_steps`` RK4 steps from ``state``. Pure; ``n_steps`` is static.
+    """``n_steps`` steps (RK4 or Newmark, ``model.integrator``) from ``state``. Pure; ``n_steps`` is static.
 
     Args:
         snap_steps: int array (n_snap,) of step indices (relative to this call) at which the

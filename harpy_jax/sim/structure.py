@@ -12,7 +12,8 @@ to the unsteady BEM.
 
 Degrees of freedom whose own frequency √(K_ii/M_ii) is too high for the explicit time step (the
 DTU 10 MW's tower-top tilt spring is 1e17 N m/rad: rigid) are locked at zero; which ones is
-decided once, on the host, when the model is built (``active``). A small modal structural damping
+decided once, on the host, when the model is built (``active``); with the implicit Newmark-β
+step (:mod:`harpy_jax.sim.newmark`) they may be kept active (``Case.lock_stiff_dofs = False``). A small modal structural damping
 (``damping_ratio``, default 0.5 %, HAWC2's DTU 10 MW blades have a logarithmic decrement of about
 3 %) is added to the generated equations, which have none.
 """
@@ -200,7 +201,8 @@ def flexible_kinematics(turbine: Turbine, dt: float, *, damping_ratio: float = 0
     """Build :class:`FlexibleKinematics` for ``turbine`` (host side, once per model).
 
     DOFs with √(K_ii/M_ii) · dt > ``max_omega_dt`` at rotor speed ``omega`` are locked (RK4 is
-    stable to ω dt ≈ 2.8; 1 keeps it accurate). Returns the model and a note naming the mode
+    stable to ω dt ≈ 2.8; 1 keeps it accurate; ``math.inf`` keeps every DOF active, for the
+    implicit Newmark step, :mod:`harpy_jax.sim.newmark`). Returns the model and a note naming the mode
     source and the locked DOFs.
     """
     integrals, sections, source = structural_inputs(turbine)
