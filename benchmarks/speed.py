@@ -1,14 +1,17 @@
 """Speed of the simulator: the thesis's load case 2.0 (flexible DTU 10 MW, 40 ae sections, dt 0.02 s).
 
     python benchmarks/speed.py [--json FILE] [--duration 600] [--batch 64] [--batch-duration 600]
-                               [--dtypes float64 float32] [--rigid]
+                               [--dtypes float64 float32] [--rigid] [--integrator rk4|newmark] [--all-dofs]
 
 Writes ``{"case_2_0": {"simulated_s", "wall_s", "realtime_factor", "compile_s", "dtype"},
 "batch_64": {..., "aggregate_realtime_factor"}}`` per dtype (``"float32": {...}`` nested when
 more than one dtype is asked for). ``compile_s`` covers tracing and compiling the steady
 initialisation and one chunk of the scan; ``wall_s`` the run after compilation. The batch runs
 ``--batch`` cases at wind speeds spread over 6–10 m/s, ``vmap``-ed in one call. Each dtype runs in
-its own process (JAX's float64 switch is global). The JSON records the device.
+its own process (JAX's float64 switch is global). The JSON records the device. ``--integrator
+newmark`` times the implicit Newmark-β step (:mod:`harpy_jax.sim.newmark`) instead of RK4,
+``--all-dofs`` keeps the stiff DOFs active (only sensible with Newmark); ``"us_per_step"`` in the
+JSON is the wall time per step.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: bool, chunk: int) -> dict:
+def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: bool, chunk: int,
+         integrator: str = "rk4", all_dofs: bool = False) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", dtype == "float64")
@@ -38,7 +42,8 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
     from harpy_jax.sim.simulate import build, run
 
     turbine = hj.load_turbine("dtu_10mw")
-    case = thesis_case("2.0", duration=duration, flexible=not rigid)
+    case = thesis_case("2.0", duration=duration, flexible=not rigid, integrator=integrator,
+                       lock_stiff_dofs=not all_dofs)
     model, op = build(turbine, case)
     n_sec = int(turbine.planform.span.shape[0])
     n_total = case.n_steps
@@ -74,7 +79,8 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
     simulated = n_chunks * chunk * case.dt
     out = {"case_2_0": {"simulated_s": simulated, "wall_s": wall, "realtime_factor": simulated / wall,
                         "compile_s": compile_s, "dtype": dtype, "n_sections": n_sec,
-                        "flexible": not rigid, "final_power_W": float(p[-1])}}
+                        "flexible": not rigid, "final_power_W": float(p[-1]), "integrator": integrator,
+                        "all_dofs_active": all_dofs, "us_per_step": 1e6 * wall / (n_chunks * chunk)}}
     if batch:
         speeds = jnp.linspace(6.0, 10.0, batch).astype(op.wind.speed.dtype)
         ops = jax.vmap(lambda u: eqx.tree_at(lambda o: o.wind.speed, op, u))(speeds)
@@ -120,16 +126,19 @@ def main(argv=None) -> int:
     p.add_argument("--dtypes", nargs="+", default=["float64", "float32"])
     p.add_argument("--rigid", action="store_true", help="the rigid turbine instead of case 2.0's flexible one")
     p.add_argument("--chunk", type=int, default=500, help="steps per compiled scan call")
+    p.add_argument("--integrator", choices=("rk4", "newmark"), default="rk4", help="time integrator")
+    p.add_argument("--all-dofs", action="store_true", help="keep the stiff DOFs active (with --integrator newmark)")
     p.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a._child:
-        res = _one(a._child, a.duration, a.batch, a.batch_duration, a.rigid, a.chunk)
+        res = _one(a._child, a.duration, a.batch, a.batch_duration, a.rigid, a.chunk, a.integrator, a.all_dofs)
         print("RESULT " + json.dumps(res))
         return 0
     results = {}
     for dt in a.dtypes:
         cmd = [sys.executable, __file__, "--_child", dt, "--duration", str(a.duration), "--batch", str(a.batch),
-               "--batch-duration", str(a.batch_duration), "--chunk", str(a.chunk)] + (["--rigid"] if a.rigid else [])
+               "--batch-duration", str(a.batch_duration), "--chunk", str(a.chunk), "--integrator", a.integrator]
+        cmd += (["--rigid"] if a.rigid else []) + (["--all-dofs"] if a.all_dofs else [])
         proc = subprocess.run(cmd, capture_output=True, text=True)
         line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
         if proc.returncode or not line:

@@ -218,3 +218,103 @@ def test_case_file_integrator_keys(tmp_path):
         p.write_text(text)
         with pytest.raises(InputError, match=field.replace(".", r"\.")):
             read_case(p)
+
+
+def _both(tb, case, **kw):
+    """Outputs of ``case`` with RK4 and with Newmark (``kw`` only for the Newmark run), from the
+    same initial state (the steady equilibrium does not depend on the integrator)."""
+    import equinox as eqx
+
+    from harpy_jax.sim.model import initial_state
+
+    outs, s0 = {}, None
+    for name, c in (("rk4", case), ("newmark", case.replace(integrator="newmark", **kw))):
+        model, op = build(tb, c)
+        if s0 is None:
+            s0 = eqx.filter_jit(initial_state)(model, op)
+        outs[name] = jax.tree_util.tree_map(np.asarray, jax.jit(lambda s: run(model, s, op, c.n_steps)[1])(s0))
+    return outs
+
+
+def _check_close(outs, name, bound_factor):
+    """Newmark vs RK4 on one channel (blade 1): every sample within ``bound_factor`` × the
+    channel's range over the run, and the means within 1e-5 relative."""
+    a, b = outs["rk4"][name], outs["newmark"][name]
+    a, b = (a[:, 0], b[:, 0]) if a.ndim > 1 else (a, b)
+    assert np.all(np.isfinite(b))
+    assert np.max(np.abs(a - b)) < bound_factor * np.ptp(a), (name, np.max(np.abs(a - b)), np.ptp(a))
+    assert abs(np.mean(a) - np.mean(b)) < 1e-5 * abs(np.mean(a)), name
+
+
+@pytest.fixture(scope="module")
+def small():
+    return with_sections(hj.load_turbine("dtu_10mw"), 7)
+
+
+def test_coupled_rigid_newmark_vs_rk4(small):
+    """Rigid rotor, case 1.4's tilt, cone and shear, dynamic inflow and stall, 5 s at dt = 0.02 s.
+
+    Newmark's first-order states (inflow, stall, azimuth) take the trapezoidal rule: second order,
+    a relative error (Ωh)²/12 on what moves at the rotor frequency (the shear and tilt's 1P), so
+    each sample of power and thrust is within (Ωh)²/12 × the channel's range of RK4's
+    (Ωh = 0.0135: 1.5e-5; measured 0.09 W of a 3.46 MW power whose range is 3e4 W: 3e-6)."""
+    case = hj.thesis_case("1.4", duration=5.0)
+    outs = _both(small, case)
+    bound = (case.rotor_speed * case.dt) ** 2 / 12.0
+    for name in ("aero_power", "thrust", "root_mx"):
+        _check_close(outs, name, bound)
+
+
+@pytest.mark.slow
+def test_coupled_flexible_newmark_vs_rk4_and_stiff_dofs_active(small):
+    """Case 2.0 (flexible, 7 sections), 6 s at dt = 0.02 s: Newmark vs RK4 (stiff tilt spring
+    locked in both) within (ω h)²/12 × the channel's range, ω = 11.1 rad/s the highest active
+    mode (2nd flap), Newmark's relative phase error on it (measured: power 89 W of a 3e4 W range,
+    tip flap 3e-4 m of 1.2 m). Then the same with every DOF active in the Newmark run (the tilt
+    spring, 1e17 N m/rad, moves): the same loads within the same bound, since the spring is all
+    but rigid."""
+    case = hj.thesis_case("2.0", duration=6.0)
+    bound = (11.15 * case.dt) ** 2 / 12.0
+    outs = _both(small, case)
+    for name in ("aero_power", "thrust", "tip_flap", "tower_top_y"):
+        _check_close(outs, name, bound)
+    outs = _both(small, case, lock_stiff_dofs=False)
+    for name in ("aero_power", "thrust", "tip_flap", "tower_top_y"):
+        _check_close(outs, name, bound)
+    assert np.max(np.abs(outs["newmark"]["q"][:, 11])) < 1e-8  # θ_tx: the static F/K
+
+
+def _mean_power(tb, case):
+    import equinox as eqx
+
+    from harpy_jax.sim.model import Schedule, initial_state
+
+    model, op0 = build(tb, case)
+
+    def f(pitch):
+        op = eqx.tree_at(lambda o: o.pitch, op0, Schedule.constant(pitch))
+        _, out, _ = run(model, initial_state(model, op), op, case.n_steps)
+        return jnp.mean(out["aero_power"]) / 1e6
+
+    return f
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("flexible", [False, True])
+def test_newmark_gradient_matches_central_differences(flexible):
+    """d(mean power over 2 s)/d(pitch) through the Newmark scan (its fixed modified-Newton
+    iterations, the jacfwd Jacobian and its LU solve) against the central difference, h = 1e-5
+    (float64). Rigid: case 1.4, 9 sections, pitch 1° (the RK4 gradient test's point); flexible:
+    case 2.0, 7 sections, pitch 0.01 rad. (At the rigid rotor's pitch 0.01 rad, 7 sections, the
+    central differences themselves move by 1e-4 between h = 1e-5 and 1e-6, for RK4 as for Newmark:
+    the polars' piecewise-linear tables; that point is not used.) Slow: the reverse-mode compile
+    of the flexible Newmark step takes ~8 min on the shared machine (rigid ~2 min)."""
+    tb = with_sections(hj.load_turbine("dtu_10mw"), 7 if flexible else 9)
+    case = hj.thesis_case("2.0" if flexible else "1.4", duration=2.0, flexible=flexible, integrator="newmark")
+    f = _mean_power(tb, case)
+    p0 = jnp.asarray(0.01 if flexible else math.radians(1.0))
+    g = float(jax.jit(jax.grad(f))(p0))
+    fj = jax.jit(f)
+    fd = (float(fj(p0 + 1e-5)) - float(fj(p0 - 1e-5))) / 2e-5
+    assert np.isfinite(g) and g < 0.0  # pitching to feather loses power
+    assert g == pytest.approx(fd, rel=1e-4)

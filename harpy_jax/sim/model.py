@@ -10,7 +10,9 @@
   the generalised coordinates ``q``, ``qd`` (empty while the turbine is rigid) and, for a free
   rotor, the rotor speed and the controller's loop state.
 * :func:`rates` — the time derivative of the whole first-order state and the output channels.
-* :func:`step` — one classical Runge-Kutta (RK4) step of the full first-order state, so the
+* :func:`step` — one classical Runge-Kutta (RK4) step of the full first-order state (or, with
+  ``SimModel.integrator`` a :class:`~harpy_jax.sim.newmark.Newmark`, the implicit Newmark-β step
+  of :mod:`harpy_jax.sim.newmark` for stiff structures), so the
   aerodynamic states are advanced with the same fourth-order scheme as the azimuth (and, once the
   flexible structure lands, as ``q`` and ``qd``). RK4 on the first-order form is at least as
   accurate as the thesis's Runge-Kutta-Nyström (both fourth order) and integrates the stall and
