@@ -222,16 +222,19 @@ def test_case_file_integrator_keys(tmp_path):
 
 def _both(tb, case, **kw):
     """Outputs of ``case`` with RK4 and with Newmark (``kw`` only for the Newmark run), from the
-    same initial state (the steady equilibrium does not depend on the integrator)."""
+    same initial state where the same DOFs are active (the steady equilibrium does not depend on
+    the integrator)."""
     import equinox as eqx
 
     from harpy_jax.sim.model import initial_state
 
-    outs, s0 = {}, None
+    outs, s0, s_active = {}, None, ()
     for name, c in (("rk4", case), ("newmark", case.replace(integrator="newmark", **kw))):
         model, op = build(tb, c)
-        if s0 is None:
+        if s0 is None or len(model.kinematics.active if model.n_dof else ()) != len(s_active):
+            # (each set of active DOFs from its own static equilibrium)
             s0 = eqx.filter_jit(initial_state)(model, op)
+            s_active = model.kinematics.active if model.n_dof else ()
         outs[name] = jax.tree_util.tree_map(np.asarray, jax.jit(lambda s: run(model, s, op, c.n_steps)[1])(s0))
     return outs
 
@@ -318,3 +321,48 @@ def test_newmark_gradient_matches_central_differences(flexible):
     fd = (float(fj(p0 + 1e-5)) - float(fj(p0 - 1e-5))) / 2e-5
     assert np.isfinite(g) and g < 0.0  # pitching to feather loses power
     assert g == pytest.approx(fd, rel=1e-4)
+
+
+def test_free_rotor_drivetrain_without_aerodynamics_is_exact(small):
+    """Free rotor (Ω and ψ first-order states of the Newmark step), blades of zero chord and a
+    constant generator torque: Ω̇ = −n_g Q_G/(η I), I = I_R + n_g² I_G (D.16), so Ω is linear in t
+    and ψ the parabola — both integrated exactly by the trapezoidal rule."""
+    import equinox as eqx
+
+    from harpy_jax.control import AbstractController, Commands, FreeRotor
+    from harpy_jax.sim.case import Case
+    from harpy_jax.sim.model import SimState
+
+    class ConstantTorque(AbstractController):
+        torque: jax.Array
+
+        def init(self, measurements, generator_torque=None):
+            return jnp.zeros(())
+
+        def update(self, state, measurements, dt):
+            z = 0.0 * measurements.rotor_speed
+            return Commands(generator_torque=self.torque + z, pitch=z, pitch_demand=z, pitch_rate=z,
+                            rotor_speed_filtered=measurements.rotor_speed), state
+
+    n_sec = small.planform.span.shape[0]
+    q_g = 2.0e5
+    model, op = build(small, Case(duration=1.0, rotor_speed=0.9, tilt=0.0, cone=0.0, dynamic_stall=False,
+                                  integrator="newmark"))
+    assert isinstance(model.integrator, Newmark)
+    op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(small, ConstantTorque(jnp.asarray(q_g))),
+                     is_leaf=lambda x: x is None)
+    model = eqx.tree_at(lambda m: m.turbine.planform.chord, model, 0.0 * model.turbine.planform.chord)
+    s0 = SimState(t=jnp.zeros(()), azimuth=jnp.zeros(()),
+                  inflow=model.bem.inflow.init_state(jnp.zeros((3, n_sec, 3))), stall=jnp.zeros((3, n_sec)),
+                  q=jnp.zeros((0,)), qd=jnp.zeros((0,)), rotor_speed=jnp.asarray(0.9),
+                  control=op.control.init(0.0, 0.9, 0.0))
+    n = 40
+    s1, out, _ = jax.jit(lambda s: run(model, s, op, n))(s0)
+    d = small.drivetrain
+    inertia = float(hj.control.rotor_inertia(small)) + float(d.gearbox_ratio) ** 2 * float(d.generator_inertia)
+    acc = -float(d.gearbox_ratio) * q_g / (float(d.efficiency) * inertia)
+    t = n * 0.02
+    np.testing.assert_allclose(float(s1.rotor_speed), 0.9 + acc * t, rtol=1e-13)
+    np.testing.assert_allclose(float(s1.azimuth), (0.9 * t + 0.5 * acc * t**2) % (2 * math.pi), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(out["electrical_power"]),
+                               q_g * float(d.gearbox_ratio) * np.asarray(out["rotor_speed"]), rtol=1e-14)

@@ -28,7 +28,8 @@ stay second order.
 R = (q̈ − A(X(z)), y − y_n − h/2 [g_n + g(X(z))]). A fixed number of iterations
 (``Newmark.n_iter``, no convergence test, so that the step is differentiable by ``jax.grad``
 through plain ``lax.fori_loop`` with static bounds — no ``while_loop``) of a modified Newton method
-starting from the predictor z₀ = (q̈_n, y_n + h g_n):
+starting from the predictor z₀ = (q̈_n, y_n + h g_n) (for the stiff DOFs, ω h > 2, the
+constant-velocity predictor q = q_n + h q̇_n instead of a held q̈_n):
 
 * the structural block ∂R_q̈/∂q̈ = I − β h² ∂A/∂q − γ h ∂A/∂q̇ is the Jacobian at the start of
   the step, by forward mode (``jax.linearize`` of the right-hand side, applied to n_dof
@@ -178,7 +179,13 @@ def solve(scheme: Newmark, h, q, qd, y, f_start, f_end, colours=None):
             parts.append(z[n:] - r[n:] / diag)
         return jnp.concatenate(parts)
 
-    z0 = jnp.concatenate([qdd, y + h * g]).astype(dtype)  # predictor: q̈ held, y by Euler
+    # Predictor: q̈ held for the soft DOFs; for the stiff ones (β h² |∂A_i/∂q_i| > 1, i.e.
+    # ω h > 2) the constant-velocity predictor q = q_n + h q̇_n, because there q̈_n ≈ ω² (q_n − q_eq)
+    # would put q off by (ω h)² times the scheme's own oscillation (and into the equations'
+    # nonlinear range for a 1e17 N m/rad spring). First-order states by Euler.
+    stiff = jnp.abs(jnp.diagonal(d_a[:n])) > 1.0
+    a_pred = jnp.where(stiff, -((0.5 - b) / b) * qdd, qdd)
+    z0 = jnp.concatenate([a_pred, y + h * g]).astype(dtype)
     z = jax.lax.fori_loop(0, scheme.n_iter, correct, z0)
     a1, y1 = z[:n], z[n:]
     q1, qd1 = newmark_update(scheme, h, q, qd, qdd, a1)
