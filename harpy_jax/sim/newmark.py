@@ -41,24 +41,25 @@ constant-velocity predictor q = q_n + h q̇_n instead of a held q̈_n):
   of a leaf of frame-3 velocities); sections interact only weakly (through the skew angle, or the
   fixed grid's interpolation), so the sum over a colour is close to the diagonal. Only its
   damping part is used (1 − h/2 min(∂g_i/∂y_i, 0) ≥ 1), so the preconditioner never amplifies;
-  it makes the iteration converge for the stiff first-order lags (the quasi-steady inflow's
-  τ = 0.01 s at h = 0.02 s, where a plain fixed-point iteration would not);
+  it is there for the stiff first-order lags (the quasi-steady inflow's τ = 0.01 s at
+  h = 0.02 s: h/2τ = 1, where a plain fixed-point iteration would not contract);
 * the blocks' coupling (aerodynamic states ↔ structure) is left to the iteration (block Jacobi).
 
 The Jacobian is taken once per step, at the start state (where the right-hand side is
 evaluated anyway for the outputs and q̈_n, g_n: one linearisation gives both), factored, and
 reused by the ``n_iter`` corrections (each one evaluation of the right-hand side at the
-iterate). Converged, the step is the exact Newmark/trapezoidal step;
-with the fixed ``n_iter`` (default 4) the remaining iteration error is reported by the tests
-(:mod:`tests.test_newmark`).
+iterate). Converged, the step is the exact Newmark/trapezoidal step; with the fixed ``n_iter``
+(default 4) the remaining iteration error on case 2.0 is ≈ 1e-10 of the power (≈ 30 × smaller
+per correction; ``benchmarks/results/README.md``).
 
 The outputs of a step are those of the start of the step, as with RK4. The free rotor's
 controller is sampled once per step (zero-order hold) exactly as in RK4.
 
 **Stiff DOFs.** With Newmark the DOFs whose frequency is too high for an explicit step need not be
 locked (``Case.lock_stiff_dofs = False``, :func:`harpy_jax.sim.structure.flexible_kinematics`
-with ``max_omega_dt = inf``): the DTU 10 MW's tower-top tilt spring (1e17 N m/rad, ω ≈ 3.2e4 rad/s)
-then moves, aliased but bounded, where RK4 would need h < 2.8/ω ≈ 9e-5 s.
+with ``max_omega_dt = inf``): the DTU 10 MW's tower-top tilt spring (1e17 N m/rad; √(K/M) ≈
+3.2e4 rad/s, ≈ 6.4e4 rad/s coupled) then moves, aliased but bounded, where RK4 would need
+h < 2.8/ω ≈ 4e-5 s.
 """
 
 from __future__ import annotations
