@@ -218,8 +218,11 @@ def step(model, state, op):
             return (d.qd, ravel_pytree(_first_order(d))[0]), (out, span)
         return f
 
-    def f_end(q, qd, y):
-        return at(t1)(q, qd, y)[0]
+    def f_end(q, qd, y):  # the derivative alone, without the output channels
+        az, inflow, stall, omega = unravel(y)
+        s = SimState(t=t1, azimuth=az, inflow=inflow, stall=stall, q=q, qd=qd, rotor_speed=omega)
+        d = rates(model, s, op, cmd, outputs=False)
+        return d.qd, ravel_pytree(_first_order(d))[0]
 
     h = jnp.asarray(dt, y0.dtype)
     q1, qd1, _, y1, (out, span) = solve(scheme, h, state.q, state.qd, y0, at(state.t), f_end,
