@@ -10,7 +10,9 @@
   the generalised coordinates ``q``, ``qd`` (empty while the turbine is rigid) and, for a free
   rotor, the rotor speed and the controller's loop state.
 * :func:`rates` — the time derivative of the whole first-order state and the output channels.
-* :func:`step` — one classical Runge-Kutta (RK4) step of the full first-order state, so the
+* :func:`step` — one classical Runge-Kutta (RK4) step of the full first-order state (or, with
+  ``SimModel.integrator`` a :class:`~harpy_jax.sim.newmark.Newmark`, the implicit Newmark-β step
+  of :mod:`harpy_jax.sim.newmark` for stiff structures), so the
   aerodynamic states are advanced with the same fourth-order scheme as the azimuth (and, once the
   flexible structure lands, as ``q`` and ``qd``). RK4 on the first-order form is at least as
   accurate as the thesis's Runge-Kutta-Nyström (both fourth order) and integrates the stall and
@@ -145,6 +147,9 @@ class SimModel(eqx.Module):
         dt: time step [s] (static).
         unroll_stages: RK4 stages written out (fastest to run) or as a scan (a quarter of the
             compile time; the flexible model's default).
+        integrator: ``"rk4"`` (:func:`step`) or a :class:`harpy_jax.sim.newmark.Newmark` (the
+            implicit Newmark-β step for stiff structures, :func:`harpy_jax.sim.newmark.step`),
+            static.
     """
 
     turbine: Turbine
@@ -153,6 +158,7 @@ class SimModel(eqx.Module):
     kinematics: AbstractKinematics = RigidKinematics()
     dt: float = eqx.field(static=True, default=0.02)
     unroll_stages: bool = eqx.field(static=True, default=True)
+    integrator: object = eqx.field(static=True, default="rk4")
 
     @property
     def n_blades(self) -> int:
@@ -422,6 +428,19 @@ def _axpy(alpha, x, y):
     return jax.tree_util.tree_map(lambda xi, yi: yi + alpha * xi, x, y)
 
 
+def sample_controller(model: SimModel, state: SimState, op: Operation):
+    """``(cmd, loop state, state without it)``: the free rotor's controller sampled once at the
+    start of a step with the speed (and hub wind) measured at ``state.t`` (zero-order hold over
+    the step);
+    ``(None, None, state)`` for a prescribed rotor."""
+    if op.control is None:
+        return None, None, state
+    loop = op.control
+    lstate = loop.measured(state.control, state.rotor_speed, wind_speed=op.wind.hub_speed(state.t))
+    cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(model.dt, state.t.dtype))
+    return cmd, lstate, dataclasses.replace(state, control=None)
+
+
 def step(model: SimModel, state: SimState, op: Operation):
     """One classical RK4 step of length ``model.dt``: ``(state, op) -> (state, (outputs, spanwise))``.
 
@@ -429,15 +448,15 @@ def step(model: SimModel, state: SimState, op: Operation):
     and are computed once per step: the first stage evaluates the right-hand side with the
     output channels, the other three the state derivative alone.
     With a free rotor the controller is sampled first, with the speed measured at ``state.t``,
-    and its commands are held over the step (zero-order hold).
+    and its commands are held over the step (zero-order hold). A model whose ``integrator`` is a
+    :class:`~harpy_jax.sim.newmark.Newmark` takes the implicit Newmark-β step instead.
     """
+    if model.integrator != "rk4":
+        from .newmark import step as newmark_step
+
+        return newmark_step(model, state, op)
     dt = model.dt
-    cmd = None
-    if op.control is not None:
-        loop = op.control
-        lstate = loop.measured(state.control, state.rotor_speed, wind_speed=op.wind.hub_speed(state.t))
-        cmd, lstate = loop.sample(lstate, state.t, jnp.asarray(dt, state.t.dtype))
-        state = dataclasses.replace(state, control=None)
+    cmd, lstate, state = sample_controller(model, state, op)
     k1, out, span = rates(model, state, op, cmd)
     if model.unroll_stages:
         k2 = rates(model, _axpy(0.5 * dt, k1, state), op, cmd, outputs=False)
