@@ -1,7 +1,8 @@
 """The RK4 step computes the output channels once (first stage) and the derivative alone in the
 other three stages; its channels, spanwise arrays and states are those of the step before that
 change, which computed the channels in all four stages and kept the first stage's
-(:func:`_reference_step` below, a frozen copy of that step). Rigid with both stage forms (default run),
+(:func:`_reference_step` below, a frozen copy of that step; its stage scan is also the
+``SimModel.scan_outputs = "all"`` form, kept for reverse-mode programs). Rigid with both stage forms (default run),
 flexible and free rotor (slow); every value to 1e-12 of its channel's magnitude."""
 
 from __future__ import annotations
@@ -105,6 +106,13 @@ def test_outputs_once_per_step_rigid_stage_scan(small):
     """Rigid turbine with the stage scan (the flexible model's default), from zero induction."""
     model, op = build(small, thesis_case("1.4", duration=0.3, flexible=False))
     _compare(dataclasses.replace(model, unroll_stages=False), op, equilibrium=False)
+
+
+def test_scan_outputs_all_is_the_four_stage_scan(small):
+    """``scan_outputs="all"`` (the tuning plant's form: one scan body with the outputs) gives the
+    same step as the frozen four-stage step."""
+    model, op = build(small, thesis_case("1.4", duration=0.3, flexible=False))
+    _compare(dataclasses.replace(model, unroll_stages=False, scan_outputs="all"), op, equilibrium=False)
 
 
 @pytest.mark.slow

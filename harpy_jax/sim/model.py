@@ -147,6 +147,12 @@ class SimModel(eqx.Module):
         dt: time step [s] (static).
         unroll_stages: RK4 stages written out (fastest to run) or as a scan (a quarter of the
             compile time; the flexible model's default).
+        scan_outputs: with the stages as a scan, ``"first"`` (default): the first stage with the
+            output channels, stages 2-4 a scan of the derivative alone (fastest forward); or
+            ``"all"``: all four stages one scan body that also computes the outputs (the first
+            stage's are kept) — one right-hand side to trace, linearise and transpose, so a
+            reverse-mode (gradient) program compiles in about a third of the time and memory
+            (benchmarks/grad_memory.py), at ~1.4 × the forward cost per step. Static.
         integrator: ``"rk4"`` (:func:`step`) or a :class:`harpy_jax.sim.newmark.Newmark` (the
             implicit Newmark-β step for stiff structures, :func:`harpy_jax.sim.newmark.step`),
             static.
@@ -158,6 +164,7 @@ class SimModel(eqx.Module):
     kinematics: AbstractKinematics = RigidKinematics()
     dt: float = eqx.field(static=True, default=0.02)
     unroll_stages: bool = eqx.field(static=True, default=True)
+    scan_outputs: str = eqx.field(static=True, default="first")
     integrator: object = eqx.field(static=True, default="rk4")
 
     @property
@@ -457,6 +464,37 @@ def step(model: SimModel, state: SimState, op: Operation):
         return newmark_step(model, state, op)
     dt = model.dt
     cmd, lstate, state = sample_controller(model, state, op)
+    if not model.unroll_stages and model.scan_outputs == "all":
+        incr, (out, span) = _rk4_scan_all(model, state, op, cmd)
+    else:
+        incr, (out, span) = _rk4_first(model, state, op, cmd)
+    new = _axpy(dt, incr, state)
+    new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
+    if op.control is not None:
+        new = dataclasses.replace(new, control=lstate)
+    return new, (out, span)
+
+
+def _rk4_scan_all(model: SimModel, state: SimState, op: Operation, cmd):
+    """RK4 increment with the four stages as one scan body that also computes the outputs
+    (``SimModel.scan_outputs = "all"``); the first stage's outputs are returned."""
+    dt = model.dt
+    dtype = state.azimuth.dtype
+    coef = jnp.asarray([[0.0, 1.0 / 6.0], [0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
+    zero = jax.tree_util.tree_map(jnp.zeros_like, state)
+
+    def stage(carry, cw):
+        k_prev, acc = carry
+        k, out, span = rates(model, _axpy(cw[0] * dt, k_prev, state), op, cmd)
+        return (k, _axpy(cw[1], k, acc)), (out, span)
+
+    (_, incr), outs = jax.lax.scan(stage, (zero, zero), coef)
+    return incr, jax.tree_util.tree_map(lambda x: x[0], outs)
+
+
+def _rk4_first(model: SimModel, state: SimState, op: Operation, cmd):
+    """RK4 increment with the outputs of the first stage only (the default)."""
+    dt = model.dt
     k1, out, span = rates(model, state, op, cmd)
     if model.unroll_stages:
         k2 = rates(model, _axpy(0.5 * dt, k1, state), op, cmd, outputs=False)
@@ -477,11 +515,7 @@ def step(model: SimModel, state: SimState, op: Operation):
 
         acc1 = _axpy(jnp.asarray(1.0 / 6.0, dtype), k1, zero)
         (_, incr), _ = jax.lax.scan(stage, (k1, acc1), coef)
-    new = _axpy(dt, incr, state)
-    new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
-    if op.control is not None:
-        new = dataclasses.replace(new, control=lstate)
-    return new, (out, span)
+    return incr, (out, span)
 
 
 def initial_state(model: SimModel, op: Operation, n_iter: int = 30) -> SimState:

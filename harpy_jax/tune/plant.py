@@ -19,6 +19,8 @@ closed loop (:class:`~harpy_jax.control.FreeRotor`, rotor inertia from the scale
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -73,7 +75,12 @@ class Plant(eqx.Module):
     rebuild_structure: bool = eqx.field(static=True, default=False)
 
     @classmethod
-    def make(cls, model: SimModel, controller=None, *, rebuild_structure=False, rotor_inertia=None) -> "Plant":
+    def make(cls, model: SimModel, controller=None, *, rebuild_structure=False, rotor_inertia=None,
+             scan_outputs: str = "all") -> "Plant":
+        """``scan_outputs``: the RK4 stage form of a stage-scan model (:class:`SimModel`): "all"
+        (default here: one scan body, the reverse-mode program compiles in about a third of the
+        time and memory) or "first" (the simulator's faster forward form)."""
+        model = dataclasses.replace(model, scan_outputs=scan_outputs)
         return cls(model, controller, Design.identity(jnp.result_type(model.turbine.planform.span)),
                    rotor_inertia, rebuild_structure)
 
