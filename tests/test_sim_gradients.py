@@ -164,8 +164,11 @@ def test_gradients_finite_across_region_switches():
 @pytest.mark.slow
 def test_issue4_mean_power_gradient_20s_pitch_and_chord():
     """Issue 4: d(mean power over 20 s)/d(pitch) and /d(chord scale), case 1.4 rigid, the ae
-    file's 40 sections... here 20 sections to keep the slow test short (experiments/013 runs 40)."""
-    tb = with_sections(hj.load_turbine("dtu_10mw"), 20)
+    file's 40 sections, as the issue states it (experiments/013 measures the same). With 20
+    resampled sections this point sits next to a kink of the piecewise-linear polars: the central
+    difference of d/dθ is −0.76852 (h = 1e-4), −0.76856 (1e-5), −0.768661 (1e-6), −0.768661 (1e-7)
+    against AD's −0.768661, so an h = 1e-5 difference straddles the kink there (1.3e-4 off)."""
+    tb = hj.load_turbine("dtu_10mw")
     model, _ = build(tb, hj.thesis_case("1.4", duration=20.0, flexible=False))
     plant = Plant.make(model)
     base = _cases(tb, 8.0, 0.673, 0.0, 1000)
