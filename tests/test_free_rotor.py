@@ -54,11 +54,13 @@ class _ConstantTorque(AbstractController):
                         pitch_rate=z, rotor_speed_filtered=measurements.rotor_speed), state
 
 
-def test_drivetrain_without_aerodynamics_is_exact(small):
+@pytest.mark.parametrize("integrator", ["rk4", "newmark"])
+def test_drivetrain_without_aerodynamics_is_exact(small, integrator):
     """Blades of zero chord (no aerodynamic torque) and a constant generator torque: Ω̇ = −n_g Q_G/(η I) with
     I = I_R + n_g² I_G (D.16), so Ω falls linearly and ψ is the exact parabola (RK4 integrates a
-    polynomial of degree 2 exactly)."""
-    case = Case(duration=1.0, rotor_speed=0.9, tilt=0.0, cone=0.0, dynamic_stall=False)
+    polynomial of degree 2 exactly, and so does the trapezoidal rule of the Newmark step for the
+    azimuth and Ω)."""
+    case = Case(duration=1.0, rotor_speed=0.9, tilt=0.0, cone=0.0, dynamic_stall=False, integrator=integrator)
     q_g = 2.0e5
     model, op = _closed(small, case, _ConstantTorque(jnp.asarray(q_g), jnp.asarray(0.0)))
     model = eqx.tree_at(lambda m: m.turbine.planform.chord, model, 0.0 * model.turbine.planform.chord)

@@ -464,10 +464,7 @@ def step(model: SimModel, state: SimState, op: Operation):
         return newmark_step(model, state, op)
     dt = model.dt
     cmd, lstate, state = sample_controller(model, state, op)
-    if not model.unroll_stages and model.scan_outputs == "all":
-        incr, (out, span) = _rk4_scan_all(model, state, op, cmd)
-    else:
-        incr, (out, span) = _rk4_first(model, state, op, cmd)
+    incr, (out, span) = _rk4_increment(model, state, op, cmd)
     new = _axpy(dt, incr, state)
     new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
     if op.control is not None:
@@ -475,46 +472,42 @@ def step(model: SimModel, state: SimState, op: Operation):
     return new, (out, span)
 
 
-def _rk4_scan_all(model: SimModel, state: SimState, op: Operation, cmd):
-    """RK4 increment with the four stages as one scan body that also computes the outputs
-    (``SimModel.scan_outputs = "all"``); the first stage's outputs are returned."""
+def _rk4_increment(model: SimModel, state: SimState, op: Operation, cmd):
+    """The RK4 increment (k1 + 2 k2 + 2 k3 + k4) / 6 and the first stage's outputs.
+
+    Unrolled stages, or a scan over the stage coefficients (the flexible model's default: the
+    generated equations are traced and compiled once). With ``model.scan_outputs == "first"``
+    stage 1 is evaluated with the outputs before the scan and stages 2-4 scan the derivative
+    alone; with ``"all"`` the four stages are one scan body that also computes the outputs (one
+    right-hand side to linearise in a reverse-mode program) and the first stage's are kept.
+    """
     dt = model.dt
-    dtype = state.azimuth.dtype
-    coef = jnp.asarray([[0.0, 1.0 / 6.0], [0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
-    zero = jax.tree_util.tree_map(jnp.zeros_like, state)
-
-    def stage(carry, cw):
-        k_prev, acc = carry
-        k, out, span = rates(model, _axpy(cw[0] * dt, k_prev, state), op, cmd)
-        return (k, _axpy(cw[1], k, acc)), (out, span)
-
-    (_, incr), outs = jax.lax.scan(stage, (zero, zero), coef)
-    return incr, jax.tree_util.tree_map(lambda x: x[0], outs)
-
-
-def _rk4_first(model: SimModel, state: SimState, op: Operation, cmd):
-    """RK4 increment with the outputs of the first stage only (the default)."""
-    dt = model.dt
-    k1, out, span = rates(model, state, op, cmd)
     if model.unroll_stages:
+        k1, out, span = rates(model, state, op, cmd)
         k2 = rates(model, _axpy(0.5 * dt, k1, state), op, cmd, outputs=False)
         k3 = rates(model, _axpy(0.5 * dt, k2, state), op, cmd, outputs=False)
         k4 = rates(model, _axpy(dt, k3, state), op, cmd, outputs=False)
         incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2.0 * b + 2.0 * c + d) / 6.0, k1, k2, k3, k4)
+        return incr, (out, span)
+    dtype = state.azimuth.dtype
+    coef = jnp.asarray([[0.0, 1.0 / 6.0], [0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
+    zero = jax.tree_util.tree_map(jnp.zeros_like, state)
+    all_stages = model.scan_outputs == "all"
+    if all_stages:
+        carry = (zero, zero)
     else:
-        # Stages 2-4 as a scan over the stage coefficients: their right-hand side (derivative
-        # only) is traced and compiled once (the flexible model's generated equations are large).
-        dtype = state.azimuth.dtype
-        coef = jnp.asarray([[0.5, 2.0 / 6.0], [0.5, 2.0 / 6.0], [1.0, 1.0 / 6.0]], dtype)
-        zero = jax.tree_util.tree_map(jnp.zeros_like, state)
+        k1, out, span = rates(model, state, op, cmd)
+        carry, coef = (k1, _axpy(coef[0, 1], k1, zero)), coef[1:]
 
-        def stage(carry, cw):
-            k_prev, acc = carry
-            k = rates(model, _axpy(cw[0] * dt, k_prev, state), op, cmd, outputs=False)
-            return (k, _axpy(cw[1], k, acc)), None
+    def stage(carry, cw):
+        k_prev, acc = carry
+        x = _axpy(cw[0] * dt, k_prev, state)
+        k, *outs = rates(model, x, op, cmd) if all_stages else (rates(model, x, op, cmd, outputs=False),)
+        return (k, _axpy(cw[1], k, acc)), (tuple(outs) if all_stages else None)
 
-        acc1 = _axpy(jnp.asarray(1.0 / 6.0, dtype), k1, zero)
-        (_, incr), _ = jax.lax.scan(stage, (k1, acc1), coef)
+    (_, incr), outs = jax.lax.scan(stage, carry, coef)
+    if all_stages:
+        out, span = jax.tree_util.tree_map(lambda x: x[0], outs)
     return incr, (out, span)
 
 
