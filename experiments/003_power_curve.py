@@ -228,6 +228,8 @@ def main(argv=None):
     ap.add_argument("--winds", type=float, nargs="*", default=[float(v) for v in range(4, 26)])
     ap.add_argument("--sections", type=int, default=0, help="resample the blade to N sections (0: the turbine's 40)")
     ap.add_argument("--rigid", action="store_true", help="rigid turbine instead of flexible")
+    ap.add_argument("--torsion", action=argparse.BooleanOptionalAction, default=None,
+                    help="quasi-static blade torsion (harpy_jax.sim.torsion); default: the Case default")
     ap.add_argument("--tsr", type=float, default=8.5,
                     help="region-2 tip-speed ratio of K (3.99); default 8.5, the operating line of dtu10mw.opt")
     ap.add_argument("--cp", type=float, default=None,
@@ -241,6 +243,8 @@ def main(argv=None):
     if args.sections:
         turbine = with_sections(turbine, args.sections)
     case = Case(duration=args.duration, wind_speed=8.0, flexible=not args.rigid, shear_exponent=0.0)
+    if args.torsion is not None:
+        case = case.replace(torsion=args.torsion)
     cp = region2_cp(turbine, args.tsr) if args.cp is None else args.cp
     model, op = closed_loop(turbine, case, args.tsr, cp, not args.no_min_pitch_schedule)
     ctrl = op.control.controller
@@ -281,7 +285,8 @@ def main(argv=None):
     res["comparison"] = compare(res, w)
     res["decomposition"] = decompose(res, turbine)
     res["settings"] = {"duration_s": args.duration, "average_s": args.average, "dt": case.dt,
-                       "flexible": not args.rigid, "sections": int(turbine.planform.span.shape[0]),
+                       "flexible": not args.rigid, "torsion": bool(model.torsion is not None),
+                       "sections": int(turbine.planform.span.shape[0]),
                        "controller": f"VariableSpeedPitchController.from_turbine(tsr_opt={args.tsr}, cp_opt={cp:.5f})"
                        + ("" if args.no_min_pitch_schedule else ".with_min_pitch_schedule(steady BEM)"),
                        "min_pitch_schedule": None if not ctrl.has_min_pitch_schedule else {

@@ -86,7 +86,9 @@ class AeroEvaluation(eqx.Module):
     """Everything one aerodynamic evaluation gives (per blade and section unless said).
 
     Forces are per unit length of blade span [N/m], in frame 4; velocities [m/s]; angles [rad];
-    ``stall_rate`` is the dynamic-stall state's time derivative d f_s/dt [1/s] at this α.
+    ``stall_rate`` is the dynamic-stall state's time derivative d f_s/dt [1/s] at this α;
+    ``cm`` the static polar's moment coefficient about c/4 (nose-up positive) at this α, for the
+    blade torsion (:mod:`harpy_jax.sim.torsion`).
     """
 
     f4: Float[Array, "blade sec 3"]
@@ -97,6 +99,7 @@ class AeroEvaluation(eqx.Module):
     v_rel: Float[Array, "blade sec"]
     cl: Float[Array, "blade sec"]
     cd: Float[Array, "blade sec"]
+    cm: Float[Array, "blade sec"]
     a: Float[Array, "blade sec"]
     a_prime: Float[Array, "blade sec"]
     tip_loss: Float[Array, "blade sec"]
@@ -176,7 +179,8 @@ def evaluate(
     Args:
         bem: options.
         sp: section polars (per section).
-        chord, twist: planform at the sections [m], [rad].
+        chord, twist: planform at the sections [m], [rad]; ``twist`` (sec,) or, with the blade
+            torsion's elastic twist added, (blade, sec).
         pitch: collective pitch θ_p [rad].
         n_blades: B.
         r_plane: distance from the rotor axis [m].
@@ -231,7 +235,7 @@ def evaluate(
     sin_phi = jnp.where(v_ok, uy / v_rel_safe, 0.0)
     cos_phi = jnp.where(v_ok, -ux / v_rel_safe, 1.0)
 
-    cl, cd, _cm, stall_rate = bem.stall.coefficients_and_rate(f_s, alpha, v_rel, chord, sp)
+    cl, cd, cm, stall_rate = bem.stall.coefficients_and_rate(f_s, alpha, v_rel, chord, sp)
     if not bem.drag:
         cd = jnp.zeros_like(cd)
     # Lift, drag and the forces per length (3.55-3.59), with sin φ, cos φ from the velocity triangle.
@@ -260,7 +264,7 @@ def evaluate(
     r_ok = jnp.abs(omega_r) > 1e-9
     a_prime = jnp.where(r_ok, -w4[..., 0] / jnp.where(r_ok, omega_r, 1.0), 0.0)
     return AeroEvaluation(
-        f4=f4, lift=lift, drag=drag, alpha=alpha, phi=phi, v_rel=v_rel, cl=cl, cd=cd,
+        f4=f4, lift=lift, drag=drag, alpha=alpha, phi=phi, v_rel=v_rel, cl=cl, cd=cd, cm=cm,
         a=a_ind, a_prime=a_prime, tip_loss=tip_f, w_qs3=w_qs3, w3=w3,
         skew_angle=chi, skew_angle_burton=chi_b, stall_rate=stall_rate,
     )

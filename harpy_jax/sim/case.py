@@ -58,6 +58,7 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
     flexible = false
     lock_stiff_dofs = true        # lock DOFs too stiff for an explicit step (ω dt > 1); false keeps
                                   #   all DOFs active (use with integrator = "newmark")
+    torsion = false               # quasi-static blade torsion (elastic twist under the aerodynamic torque)
 
     [output]
     spanwise_times = [100.0]      # times [s] at which spanwise α, φ, lift, ... are kept
@@ -85,7 +86,7 @@ _SECTIONS = {
     "operation": {"rotor_speed", "rotor_speed_rpm", "pitch", "pitch_deg"},
     "geometry": {"tilt", "tilt_deg", "cone", "cone_deg"},
     "aero": {"dynamic_inflow", "dynamic_stall", "tip_loss", "glauert", "skew", "inflow_model"},
-    "structure": {"flexible", "lock_stiff_dofs"},
+    "structure": {"flexible", "lock_stiff_dofs", "torsion"},
     "newmark": {"gamma", "beta", "iterations"},
     "output": {"spanwise_times"},
 }
@@ -125,6 +126,8 @@ class Case:
             γ = ½, else (γ + ½)²/4).
         lock_stiff_dofs: lock the structural DOFs too stiff for an explicit step (ω dt > 1,
             :func:`harpy_jax.sim.structure.flexible_kinematics`); False keeps all active.
+        torsion: the blades' quasi-static elastic twist under their aerodynamic torque
+            (:mod:`harpy_jax.sim.torsion`; ``[structure] torsion``).
     """
 
     name: str = "case"
@@ -155,6 +158,7 @@ class Case:
     newmark_beta: float | None = None
     newmark_iterations: int = 4
     lock_stiff_dofs: bool = True
+    torsion: bool = False
 
     @property
     def n_steps(self) -> int:
@@ -335,7 +339,7 @@ def read_case(path: str | Path) -> Case:
             kw[key] = value
             continue
         kw[key] = _bool(path, f"aero.{key}", value)
-    for key in ("flexible", "lock_stiff_dofs"):
+    for key in ("flexible", "lock_stiff_dofs", "torsion"):
         if key in data.get("structure", {}):
             kw[key] = _bool(path, f"structure.{key}", data["structure"][key])
     if "integrator" in data:

@@ -63,6 +63,7 @@ from ..control.loop import FreeRotor
 from ..turbine import Turbine
 from ..wind import AbstractWind, PowerLawShear
 from .kinematics import AbstractKinematics, RigidKinematics, SectionKinematics
+from .torsion import QuasiStaticTorsion
 
 
 class Schedule(eqx.Module):
@@ -156,6 +157,10 @@ class SimModel(eqx.Module):
         integrator: ``"rk4"`` (:func:`step`) or a :class:`harpy_jax.sim.newmark.Newmark` (the
             implicit Newmark-β step for stiff structures, :func:`harpy_jax.sim.newmark.step`),
             static.
+        torsion: None (torsionally rigid blades) or a
+            :class:`~harpy_jax.sim.torsion.QuasiStaticTorsion`: the blades' elastic twist,
+            quasi-static, carried in ``SimState.torsion`` and updated once per step
+            (:func:`step`).
     """
 
     turbine: Turbine
@@ -166,6 +171,7 @@ class SimModel(eqx.Module):
     unroll_stages: bool = eqx.field(static=True, default=True)
     scan_outputs: str = eqx.field(static=True, default="first")
     integrator: object = eqx.field(static=True, default="rk4")
+    torsion: QuasiStaticTorsion | None = None
 
     @property
     def n_blades(self) -> int:
@@ -189,6 +195,9 @@ class SimState(eqx.Module):
         control: the loop state :class:`~harpy_jax.control.FreeRotorState` (controller memory,
             last measurement) of the free rotor (None when prescribed). Not integrated: updated
             once per step by the sampled controller.
+        torsion: the blades' elastic twist θ_el [rad] towards feather, (blade, sec), with
+            ``SimModel.torsion`` (None without). Not integrated: quasi-static, set once per step
+            from the first stage's loads (:func:`step`).
     """
 
     t: Float[Array, ""]
@@ -199,6 +208,7 @@ class SimState(eqx.Module):
     qd: Float[Array, " dof"]
     rotor_speed: Float[Array, ""] | None = None
     control: PyTree = None
+    torsion: Float[Array, "blade sec"] | None = None
 
 
 def _trapezoid_weights(x: Float[Array, " sec"]) -> Float[Array, " sec"]:
@@ -239,6 +249,26 @@ def shaft_dof(model: SimModel) -> int | None:
     return i if i in kin.active else None
 
 
+def section_twist(model: SimModel, torsion):
+    """The sections' twist [rad]: the planform's (sec,), plus the elastic twist ``torsion``
+    (blade, sec) with ``model.torsion`` (a clear error where the state lacks it)."""
+    twist = model.turbine.planform.twist
+    if model.torsion is None:
+        return twist
+    if torsion is None:
+        raise ValueError("SimModel.torsion is set but SimState.torsion is None: start from "
+                         "initial_state(model, op) (or set SimState.torsion, shape (blade, sec))")
+    return twist[None, :] + torsion
+
+
+def elastic_twist(model: SimModel, kin: SectionKinematics, ev: AeroEvaluation, pitch, torsion):
+    """The quasi-static elastic twist θ_el [rad] (blade, sec) for the loads of ``ev`` (evaluated
+    with the elastic twist ``torsion``): :meth:`QuasiStaticTorsion.elastic_twist`."""
+    tb = model.turbine
+    theta = pitch + section_twist(model, torsion)
+    return model.torsion.elastic_twist(theta, tb.planform.chord, ev.v_rel, ev.cm, ev.f4, kin.r4, model.bem.rho)
+
+
 def aero_of(model: SimModel, state: SimState, op: Operation, cmd: Commands | None = None):
     """Kinematics, wind and the unsteady-BEM evaluation at ``state`` (``cmd``: the commands held
     over the step, for a free rotor)."""
@@ -250,7 +280,7 @@ def aero_of(model: SimModel, state: SimState, op: Operation, cmd: Commands | Non
     u4 = jnp.sum(kin.a04[:, None] * u0[..., None, :], axis=-1)
     a24 = jnp.sum(kin.a34[..., :, :, None] * kin.a23[..., None, :, :], axis=-2)
     ev = evaluate(
-        model.bem, model.polars, tb.planform.chord, tb.planform.twist, pitch, tb.rotor.n_blades,
+        model.bem, model.polars, tb.planform.chord, section_twist(model, state.torsion), pitch, tb.rotor.n_blades,
         kin.r_plane, kin.a34, a24, kin.a23, u4, kin.v4, model.bem.inflow.induced(state.inflow, azimuth=kin.azimuth_b),
         state.stall, omega,
     )
@@ -392,6 +422,7 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         q=state.qd,
         qd=qdd,
         rotor_speed=omega_dot if free else None,
+        torsion=None if model.torsion is None else jnp.zeros_like(state.torsion),
     )
     if not outputs:
         return d_state
@@ -427,7 +458,25 @@ def rates(model: SimModel, state: SimState, op: Operation, cmd: Commands | None 
         "a_prime": ev.a_prime, "cl": ev.cl, "cd": ev.cd, "v_rel": ev.v_rel,
         "f_x": ev.f4[..., 0], "f_y": ev.f4[..., 1],
     }
+    if model.torsion is not None:
+        outputs["tip_twist"] = state.torsion[:, -1]
+        spanwise["elastic_twist"] = state.torsion
+        # the next step's quasi-static twist from these loads (taken out by ``step``)
+        outputs[TORSION_NEXT] = elastic_twist(model, kin, ev, pitch, state.torsion)
     return d_state, outputs, spanwise
+
+
+TORSION_NEXT = "_torsion_next"
+"""Key of the first stage's outputs that carries the next step's elastic twist to :func:`step`."""
+
+
+def _settle_torsion(model: SimModel, new: SimState, out: dict):
+    """``(new, out)`` with the elastic twist of the first stage's loads set in the new state and
+    its private key taken out of the outputs (no-op without torsion)."""
+    if model.torsion is None:
+        return new, out
+    out = dict(out)
+    return dataclasses.replace(new, torsion=out.pop(TORSION_NEXT)), out
 
 
 def _axpy(alpha, x, y):
@@ -457,6 +506,13 @@ def step(model: SimModel, state: SimState, op: Operation):
     With a free rotor the controller is sampled first, with the speed measured at ``state.t``,
     and its commands are held over the step (zero-order hold). A model whose ``integrator`` is a
     :class:`~harpy_jax.sim.newmark.Newmark` takes the implicit Newmark-β step instead.
+
+    Blade torsion (``model.torsion``) is quasi-static: the elastic twist is held over the step
+    (its rate is 0 in the four stages) and then set to the twist of the first stage's loads,
+    θ_el,k+1 = G(θ_el,k; state_k) — a lag of one step (dt = 0.02 s against the ~6 Hz first torsion
+    mode: the twist follows loads up to a few Hz) and, for steady loads, a fixed-point iteration
+    one step at a time, which converges because the loop gain ∂G/∂θ_el (twist → angle of attack
+    → lift and moment → twist) is small (tests/test_torsion.py measures it).
     """
     if model.integrator != "rk4":
         from .newmark import step as newmark_step
@@ -469,6 +525,7 @@ def step(model: SimModel, state: SimState, op: Operation):
     new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
     if op.control is not None:
         new = dataclasses.replace(new, control=lstate)
+    new, out = _settle_torsion(model, new, out)
     return new, (out, span)
 
 
@@ -530,8 +587,10 @@ def initial_state(model: SimModel, op: Operation, n_iter: int = 30) -> SimState:
 
 def _steady_solvers(model: SimModel, op: Operation):
     """``(newton, torque, w_zero)`` for the frozen (ψ = 0, undeformed, static-polar) rotor at
-    t = 0: ``newton(Ω, θ, w3, n)`` iterates the induction as :func:`_equilibrium` does and
-    ``torque(Ω, θ, w3)`` is the aerodynamic shaft torque there [N m]."""
+    t = 0: ``newton(Ω, θ, w, n)`` iterates the induction as :func:`_equilibrium` does and
+    ``torque(Ω, θ, w)`` is the aerodynamic shaft torque there [N m]. ``w`` is the pair (induced
+    velocities, elastic twist): with ``model.torsion`` the blades' quasi-static twist is iterated
+    with the induction (on the undeformed, prebent blade), else None."""
     from ..aero.stall import SteadyStall
 
     tb = model.turbine
@@ -544,29 +603,34 @@ def _steady_solvers(model: SimModel, op: Operation):
     zero_stall = jnp.zeros((n_b, n_sec), dtype)
     eye = jnp.eye(3, dtype=dtype)
 
-    def ev_of(omega, pitch, w3):
+    def ev_of(omega, pitch, w3, th):
         kin = kinematics_of(model, base, omega)
         u4 = _mv(kin.a04[:, None], op.wind.velocity(kin.x0, t0))
         a24 = jnp.einsum("bij,bjk->bik", kin.a34, kin.a23)
-        ev = evaluate(bem_static, model.polars, tb.planform.chord, tb.planform.twist, pitch, n_b,
+        ev = evaluate(bem_static, model.polars, tb.planform.chord, section_twist(model, th), pitch, n_b,
                       kin.r_plane, kin.a34, a24, kin.a23, u4, kin.v4, w3, zero_stall, omega)
         return kin, ev
 
-    def newton(omega, pitch, w3, n):
-        def body(_, w3):
-            g, jac_cols = jax.linearize(lambda w: ev_of(omega, pitch, w)[1].w_qs3 - w, w3)
+    def newton(omega, pitch, w, n):
+        def body(_, w):
+            w3, th = w
+            g, jac_cols = jax.linearize(lambda x: ev_of(omega, pitch, x, th)[1].w_qs3 - x, w3)
             tangents = jnp.broadcast_to(eye[:, None, None, :], (3,) + w3.shape)
             jac = jnp.moveaxis(jax.vmap(jac_cols)(tangents), 0, -1)
             dw = -jnp.linalg.solve(jac, g[..., None])[..., 0]
-            return w3 + jnp.clip(dw, -2.0, 2.0)
+            w3 = w3 + jnp.clip(dw, -2.0, 2.0)
+            if model.torsion is not None:
+                th = elastic_twist(model, *ev_of(omega, pitch, w3, th), pitch, th)
+            return w3, th
 
-        return jax.lax.fori_loop(0, n, body, w3)
+        return jax.lax.fori_loop(0, n, body, w)
 
-    def torque(omega, pitch, w3):
-        kin, ev = ev_of(omega, pitch, w3)
+    def torque(omega, pitch, w):
+        kin, ev = ev_of(omega, pitch, *w)
         return rotor_loads(model, kin, ev, omega)["shaft_torque"]
 
-    return newton, torque, jnp.zeros((n_b, n_sec, 3), dtype)
+    th0 = None if model.torsion is None else jnp.zeros((n_b, n_sec), dtype)
+    return newton, torque, (jnp.zeros((n_b, n_sec, 3), dtype), th0)
 
 
 def _bisect(f, lo, hi, w0, n):
@@ -651,7 +715,7 @@ def operating_point(model: SimModel, op: Operation, n_bisect: int = 32, n_newton
     above = q_r_min > rated_aero
     omega0 = jnp.where(above, om_r, om1)
     pitch0 = jnp.where(above, th3, th_min)
-    w0 = jnp.where(above, w3, w1)
+    w0 = jax.tree_util.tree_map(lambda a, b: jnp.where(above, a, b), w3, w1)
     q_aero0 = torque(omega0, pitch0, newton(omega0, pitch0, w0, 10))
     return omega0, pitch0, eta * q_aero0 / n_g
 
@@ -666,7 +730,9 @@ def _equilibrium(model: SimModel, op: Operation, omega, pitch, n_iter: int = 30)
     through the skew angle, whose coupling the block-diagonal Newton treats as a fixed-point
     term). The sections next to the tip, where Prandtl's F → 0 makes W_qs very sensitive to W,
     are why a plain relaxed fixed-point iteration does not do. The stall states are then the
-    steady separation factors at the resulting angles of attack.
+    steady separation factors at the resulting angles of attack. The static deflection (flexible
+    turbine) and, with ``model.torsion``, the blades' elastic twist are iterated together with
+    the induction (each update once per Newton iteration, with the latest loads).
     """
     from ..aero.stall import SteadyStall
 
@@ -685,26 +751,30 @@ def _equilibrium(model: SimModel, op: Operation, omega, pitch, n_iter: int = 30)
         t=t0, azimuth=jnp.zeros((), dtype), inflow=model.bem.inflow.init_state(zeros_w, azimuth=az0),
         stall=jnp.zeros((n_b, n_sec), dtype), q=jnp.zeros((n_dof,), dtype),
         qd=jnp.zeros((n_dof,), dtype),
+        torsion=None if model.torsion is None else jnp.zeros((n_b, n_sec), dtype),
     )
     sp = model.polars
     bem_static = eqx.tree_at(lambda b: b.stall, model.bem, SteadyStall())
 
-    def ev_of(w3, q):
+    def kin_ev(w3, q, th):
         kin = kinematics_of(model, eqx.tree_at(lambda s: s.q, state, q), omega)
         u4 = _mv(kin.a04[:, None], op.wind.velocity(kin.x0, t0))
         a24 = jnp.einsum("bij,bjk->bik", kin.a34, kin.a23)
-        return evaluate(
-            bem_static, sp, tb.planform.chord, tb.planform.twist, pitch, n_b, kin.r_plane,
+        return kin, evaluate(
+            bem_static, sp, tb.planform.chord, section_twist(model, th), pitch, n_b, kin.r_plane,
             kin.a34, a24, kin.a23, u4, kin.v4, w3, jnp.zeros((n_b, n_sec), dtype), omega,
         )
+
+    def ev_of(w3, q, th):
+        return kin_ev(w3, q, th)[1]
 
     eye = jnp.eye(3, dtype=dtype)
 
     def body(_, carry):
-        w3, q = carry
+        w3, q, th = carry
 
         def residual(w):
-            return ev_of(w, q).w_qs3 - w
+            return ev_of(w, q, th).w_qs3 - w
 
         g, jac_cols = jax.linearize(residual, w3)
         # Block-diagonal Jacobian: column k = response to a unit change of component k everywhere.
@@ -716,12 +786,16 @@ def _equilibrium(model: SimModel, op: Operation, omega, pitch, n_iter: int = 30)
         if n_dof:
             # The static deflection under the current loads, gravity and centrifugal forces,
             # iterated together with the induction (the deflection changes the inflow).
-            q = model.kinematics.static_deflection(q, omega, state.azimuth, ev_of(w3, q).f4)
-        return w3, q
+            q = model.kinematics.static_deflection(q, omega, state.azimuth, ev_of(w3, q, th).f4)
+        if model.torsion is not None:
+            th = elastic_twist(model, *kin_ev(w3, q, th), pitch, th)
+        return w3, q, th
 
-    w3, q = jax.lax.fori_loop(0, n_iter, body, (zeros_w, state.q))
+    w3, q, th = jax.lax.fori_loop(0, n_iter, body, (zeros_w, state.q, state.torsion))
     state = eqx.tree_at(lambda s: s.q, state, q)
-    alpha = ev_of(w3, q).alpha
+    if model.torsion is not None:
+        state = dataclasses.replace(state, torsion=th)
+    alpha = ev_of(w3, q, th).alpha
     # The inflow state's W is the filtered velocity before the skew correction; at equilibrium it
     # equals W_qs.
     return eqx.tree_at(

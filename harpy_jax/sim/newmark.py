@@ -201,8 +201,9 @@ def _first_order(state):
 def step(model, state, op):
     """One implicit Newmark-β step of length ``model.dt`` (``model.integrator`` a :class:`Newmark`):
     ``(state, op) -> (state, (outputs, spanwise))``, the outputs at the start of the step, as
-    :func:`harpy_jax.sim.model.step`."""
-    from .model import SimState, rates, sample_controller
+    :func:`harpy_jax.sim.model.step` (the blades' quasi-static elastic twist likewise held over
+    the step and set from the loads at its start)."""
+    from .model import SimState, _settle_torsion, rates, sample_controller
 
     scheme: Newmark = model.integrator
     dt = model.dt
@@ -213,14 +214,16 @@ def step(model, state, op):
     def at(t):
         def f(q, qd, y):
             az, inflow, stall, omega = unravel(y)
-            s = SimState(t=t, azimuth=az, inflow=inflow, stall=stall, q=q, qd=qd, rotor_speed=omega)
+            s = SimState(t=t, azimuth=az, inflow=inflow, stall=stall, q=q, qd=qd, rotor_speed=omega,
+                         torsion=state.torsion)
             d, out, span = rates(model, s, op, cmd)
             return (d.qd, ravel_pytree(_first_order(d))[0]), (out, span)
         return f
 
     def f_end(q, qd, y):  # the derivative alone, without the output channels
         az, inflow, stall, omega = unravel(y)
-        s = SimState(t=t1, azimuth=az, inflow=inflow, stall=stall, q=q, qd=qd, rotor_speed=omega)
+        s = SimState(t=t1, azimuth=az, inflow=inflow, stall=stall, q=q, qd=qd, rotor_speed=omega,
+                     torsion=state.torsion)
         d = rates(model, s, op, cmd, outputs=False)
         return d.qd, ravel_pytree(_first_order(d))[0]
 
@@ -229,7 +232,8 @@ def step(model, state, op):
                                         _colours(_first_order(state)))
     az, inflow, stall, omega = unravel(y1)
     new = SimState(t=t1, azimuth=jnp.mod(az, 2.0 * jnp.pi), inflow=inflow, stall=stall, q=q1, qd=qd1,
-                   rotor_speed=omega)
+                   rotor_speed=omega, torsion=state.torsion)
     if op.control is not None:
         new = dataclasses.replace(new, control=lstate)
+    new, out = _settle_torsion(model, new, out)
     return new, (out, span)

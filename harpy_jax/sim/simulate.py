@@ -54,6 +54,8 @@ CHANNELS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "root_my_aero": ("N m", ("blade",), "aerodynamic part of root_my (∫(z−z_root) f_x dz)"),
     "tip_flap": ("m", ("blade",), "tip deflection along y4 (flapwise) from the undeformed blade"),
     "tip_edge": ("m", ("blade",), "tip deflection along x4 (edgewise) from the undeformed blade"),
+    "tip_twist": ("rad", ("blade",), "elastic twist of the tip section towards feather (blade torsion, "
+                  "case torsion = true; sim.torsion)"),
     "tower_top_x": ("m", (), "tower-top displacement along x0"),
     "tower_top_y": ("m", (), "tower-top displacement along y0"),
     "yaw_moment": ("N m", (), "aerodynamic moment about the vertical at the tower top (frame 0 z)"),
@@ -76,6 +78,7 @@ SPANWISE: dict[str, tuple[str, str]] = {
     "v_rel": ("m/s", "relative velocity in the section plane"),
     "f_x": ("N/m", "force per length along x4 (3.58)"),
     "f_y": ("N/m", "force per length along y4 (3.59)"),
+    "elastic_twist": ("rad", "elastic twist towards feather (blade torsion; sim.torsion)"),
 }
 
 
@@ -116,6 +119,10 @@ def build(turbine: Turbine, case: Case, *, bem: UnsteadyBEM | None = None):
         kw["kinematics"], _note = flexible_kinematics(turbine, case.dt, omega=omega0,
                                                       max_omega_dt=1.0 if case.lock_stiff_dofs else math.inf)
         kw["unroll_stages"] = False
+    if case.torsion:
+        from .torsion import QuasiStaticTorsion
+
+        kw["torsion"] = QuasiStaticTorsion.from_turbine(turbine)
     model = SimModel(turbine=turbine, polars=sp, bem=bem if bem is not None else bem_options(case),
                      dt=case.dt, integrator=case.scheme(), **kw)
     speed = jnp.asarray(case.wind_speed, dtype)
