@@ -52,6 +52,9 @@ def _reference_step(model, state, op):
     new = eqx.tree_at(lambda s: s.azimuth, new, jnp.mod(new.azimuth, 2.0 * jnp.pi))
     if op.control is not None:
         new = dataclasses.replace(new, control=lstate)
+    # (added with the blade torsion, on by default for the flexible turbine: its quasi-static
+    # twist is set from the first stage's loads, which both step forms compute)
+    new, out = sm._settle_torsion(model, new, out)
     return new, (out, span)
 
 

@@ -24,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override the case's time integrator (newmark: implicit Newmark-beta, for stiff structures)")
     parser.add_argument("--all-dofs", action="store_true",
                         help="keep the DOFs too stiff for an explicit step active (lock_stiff_dofs = false; with --integrator newmark)")
+    parser.add_argument("--torsion", action=argparse.BooleanOptionalAction, default=None,
+                        help="quasi-static blade torsion on/off (default: the case's; on when flexible)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -48,6 +50,8 @@ def summary_of(res) -> dict:
         "tip_flap_m": m("tip_flap"), "tip_edge_m": m("tip_edge"), "tower_top_y_m": m("tower_top_y"),
         "rotor_speed_rpm": m("rotor_speed") * 30.0 / np.pi, "pitch_deg": float(np.degrees(m("pitch"))),
     }
+    if "tip_twist" in ch:  # blade torsion
+        out["last_revolution_mean"]["tip_twist_deg"] = float(np.degrees(m("tip_twist")))
     if "electrical_power" in ch:  # free rotor
         out["last_revolution_mean"].update(electrical_power_W=m("electrical_power"),
                                            generator_torque_Nm=m("generator_torque"))
@@ -83,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
         case = case.replace(integrator=args.integrator)
     if args.all_dofs:
         case = case.replace(lock_stiff_dofs=False)
+    if getattr(args, "torsion", None) is not None:
+        case = case.replace(torsion=args.torsion)
     turbine = load_turbine(case.turbine)
     col = Collector(case, turbine.planform.span)
     error = None

@@ -58,7 +58,8 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
     flexible = false
     lock_stiff_dofs = true        # lock DOFs too stiff for an explicit step (ω dt > 1); false keeps
                                   #   all DOFs active (use with integrator = "newmark")
-    torsion = false               # quasi-static blade torsion (elastic twist under the aerodynamic torque)
+    # torsion = true              # quasi-static blade torsion (elastic twist under the aerodynamic
+                                  #   torque); when omitted: true when flexible, false when rigid
 
     [output]
     spanwise_times = [100.0]      # times [s] at which spanwise α, φ, lift, ... are kept
@@ -127,7 +128,11 @@ class Case:
         lock_stiff_dofs: lock the structural DOFs too stiff for an explicit step (ω dt > 1,
             :func:`harpy_jax.sim.structure.flexible_kinematics`); False keeps all active.
         torsion: the blades' quasi-static elastic twist under their aerodynamic torque
-            (:mod:`harpy_jax.sim.torsion`; ``[structure] torsion``).
+            (:mod:`harpy_jax.sim.torsion`; ``[structure] torsion``); None (default): on with the
+            flexible structure, off for the rigid turbine (experiments/014 and 003: with it the
+            flexible DTU 10 MW is closer to HAWCStab2's flexible .pwr — above-rated pitch within
+            0.2° instead of 0.6–0.9° high, 7–11 m/s thrust within 1 % instead of +1.8–4 % —
+            for ~15 % more time per step).
     """
 
     name: str = "case"
@@ -158,11 +163,16 @@ class Case:
     newmark_beta: float | None = None
     newmark_iterations: int = 4
     lock_stiff_dofs: bool = True
-    torsion: bool = False
+    torsion: bool | None = None
 
     @property
     def n_steps(self) -> int:
         return int(round(self.duration / self.dt))
+
+    @property
+    def with_torsion(self) -> bool:
+        """Whether the blades twist (``torsion``, or by default: ``flexible``)."""
+        return self.flexible if self.torsion is None else bool(self.torsion)
 
     def replace(self, **kw) -> "Case":
         return dataclasses.replace(self, **kw)

@@ -119,7 +119,7 @@ def build(turbine: Turbine, case: Case, *, bem: UnsteadyBEM | None = None):
         kw["kinematics"], _note = flexible_kinematics(turbine, case.dt, omega=omega0,
                                                       max_omega_dt=1.0 if case.lock_stiff_dofs else math.inf)
         kw["unroll_stages"] = False
-    if case.torsion:
+    if case.with_torsion:
         from .torsion import QuasiStaticTorsion
 
         kw["torsion"] = QuasiStaticTorsion.from_turbine(turbine)
