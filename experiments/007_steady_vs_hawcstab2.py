@@ -31,7 +31,8 @@ explains (flexible − rigid time means) and the remainder (steady + explained).
 .pwr includes (``compute_steady_states bladedeform tipcorrect induction nogradients``, as in the
 LAC course's htc files): the deformed blade (its nonlinear static deflection including torsion and
 centrifugal stiffening), cone, prebend, Prandtl's tip correction, HAWC2's induction model; the
-project's flexible model has flapwise and edgewise bending modes but no blade torsion.
+project's flexible model has flapwise and edgewise bending modes and, by default, the blades'
+quasi-static torsion (:mod:`harpy_jax.sim.torsion`; ``--no-torsion`` switches it off).
 
 Last, the rigid steady BEM with HAWC2's a(C_T) polynomial (``a_ct="hawc2"``) instead of Glauert's
 correction, at the same points: the sensitivity to the axial momentum relation.
@@ -96,18 +97,19 @@ def rigid_tip_y(turbine):
     return -L * math.sin(c) + float(turbine.planform.prebend[-1]) * math.cos(c)
 
 
-def time_means(tb, v, rpm, pitch_deg, flexible, duration, n_rev):
+def time_means(tb, v, rpm, pitch_deg, flexible, duration, n_rev, torsion=None):
     """Means over the last ``n_rev`` revolutions of a time simulation (harpy_jax.simulate) at the
     .pwr's wind, rotor speed and pitch: uniform wind along the shaft (tilt 0, no shear, no yaw),
     the turbine's cone 2.5° and prebend, dynamic inflow and stall on (they settle to the steady
-    state), rigid or flexible (the project's modal blade and tower: flap and edge bending, no
-    blade torsion)."""
+    state), rigid or flexible (the project's modal blade and tower: flap and edge bending, and the
+    blade torsion where ``torsion``, the flexible case's default)."""
     from harpy_jax.sim.case import Case
     from harpy_jax.sim.simulate import settled_mean, simulate
 
     om = rpm * RPM
     case = Case(name=f"pwr {v:g} m/s {'flexible' if flexible else 'rigid'}", wind_speed=v, rotor_speed=om,
-                pitch=pitch_deg * DEG, tilt=0.0, shear_exponent=0.0, flexible=flexible, duration=duration)
+                pitch=pitch_deg * DEG, tilt=0.0, shear_exponent=0.0, flexible=flexible, duration=duration,
+                torsion=torsion)
     t0 = time.perf_counter()
     r = simulate(tb, case, progress=False)
     m = {k: float(np.mean(settled_mean(r.time, r[k], om, n_rev))) for k in ("aero_power", "thrust", "cp", "ct")}
@@ -120,10 +122,12 @@ def time_means(tb, v, rpm, pitch_deg, flexible, duration, n_rev):
     if flexible:
         out["tip_flap_m"] = float(np.mean(settled_mean(r.time, r["tip_flap"][:, 0], om, n_rev)))
         out["tip_edge_m"] = float(np.mean(settled_mean(r.time, r["tip_edge"][:, 0], om, n_rev)))
+        if "tip_twist" in r.channels:
+            out["tip_twist_deg"] = float(np.degrees(np.mean(settled_mean(r.time, r["tip_twist"][:, 0], om, n_rev))))
     return out
 
 
-def flexible_table(tb, pwr, points, duration, n_rev):
+def flexible_table(tb, pwr, points, duration, n_rev, torsion=None):
     """HAWCStab2 vs rigid steady vs rigid and flexible time means; the part of the difference that
     the flexibility explains (flexible − rigid time means) and the remainder."""
     print(f"\nTime simulations at the .pwr points ({duration:g} s, means over the last {n_rev} revolutions; "
@@ -138,7 +142,7 @@ def flexible_table(tb, pwr, points, duration, n_rev):
         row = pwr[v]
         p_ref, t_ref = row[1] * 1e3, row[2] * 1e3
         rig = time_means(tb, v, row[9], row[8], False, duration, n_rev)
-        flx = time_means(tb, v, row[9], row[8], True, duration, n_rev)
+        flx = time_means(tb, v, row[9], row[8], True, duration, n_rev, torsion)
         pt = points[f"{v:g}"]
         d = {
             "steady_power_rel_diff": pt["power_rel_diff"], "steady_thrust_rel_diff": pt["thrust_rel_diff"],
@@ -172,6 +176,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="FILE", default=None)
     ap.add_argument("--shared", default=os.environ.get("HARPY_SHARED", str(REPO.parent / "shared")))
+    ap.add_argument("--no-torsion", dest="torsion", action="store_false",
+                    help="the flexible time simulation without the blade torsion (--flexible)")
     ap.add_argument("--flexible", action="store_true",
                     help="also run the rigid and the flexible time simulation at each .pwr point (minutes)")
     ap.add_argument("--duration", type=float, default=80.0, help="simulated time per run [s] (--flexible)")
@@ -236,7 +242,9 @@ def main(argv=None) -> int:
     print("  'bent': the rigid BEM on the blade bent to HAWCStab2's tip deflection (flap only, no torsion).")
 
     if args.flexible:
-        out["time_simulation"] = flexible_table(tb, pwr, out["points"], args.duration, args.n_rev)
+        out["time_simulation"] = flexible_table(tb, pwr, out["points"], args.duration, args.n_rev,
+                                                None if args.torsion else False)
+        out["time_simulation_flexible_torsion"] = args.torsion
 
     rig = np.loadtxt(ref_dir / RIGID, skiprows=1)
     out["rigid_hawc2s"] = {"reference": RIGID, "points": {}}

@@ -109,7 +109,7 @@ def main(argv=None):
     pwr = read_pwr(RES / "hawcstab2_wetb" / "dtu10mw_v1.pwr")
     keep = pwr["wind"] >= 5.0 - 1e-9
     winds, rpm, pitch = pwr["wind"][keep], pwr["rpm"][keep], pwr["pitch_deg"][keep]
-    case = Case(duration=1.0, wind_speed=8.0, flexible=True)
+    case = Case(duration=1.0, wind_speed=8.0, flexible=True, torsion=False)
     model0, op = build(turbine, case)
     variants = {
         "flexible": model0,

@@ -2,7 +2,8 @@
 
 The blade's first torsion mode (about 6 Hz on the DTU 10 MW) is far above the rotor's load
 frequencies, so the twist follows the load quasi-statically. Per blade and section (vectorised
-over blades × sections, cumulative sums along the span, no Python loops):
+over blades × sections, cumulative trapezoid sums along the span as small matrix products, no
+Python loops):
 
 1. the torsional moment per length about the shear centre (SC), positive towards feather (the
    pitch convention: it lowers the angle of attack),
@@ -28,8 +29,8 @@ over blades × sections, cumulative sums along the span, no Python loops):
 
 Left out: the torsion from gravity and inertia through the centre-of-mass offset (zero in the
 mean over a revolution: the weight's moment is cyclic; the centrifugal force has no moment about
-a chordwise offset, and the propeller moment Ω² m r_i² sin 2θ / 2 is ~20 N m/m at mid span at
-rated speed against ~3 kN m/m of aerodynamic moment), the axial-load coupling and the torsional
+a chordwise offset, and the propeller moment Ω² m r_i² sin 2θ / 2 is, estimated, ~20 N m/m at mid
+span at rated speed against ~3 kN m/m of aerodynamic moment), the axial-load coupling and the torsional
 dynamics (quasi-static, see :func:`harpy_jax.sim.model.step`).
 
 Section geometry (HAWC2 st conventions, :class:`~harpy_jax.turbine.BladeStructure`): x_sh, y_sh
@@ -37,7 +38,7 @@ are the SC's offsets from the half chord (c2) in the chord frame, x towards the 
 HAWC2 blade frame's x at zero twist, :func:`harpy_jax.io.convert.planform_from_c2`), y = z × x
 (towards the suction side, downwind at zero twist). The section's reference point (where the
 kinematics puts it) is at ``pitch_axis`` of the chord from the leading edge, i.e. at
-x = c (pitch_axis − ½)·(−1) from the half chord. With the chord turned by θ = pitch + twist (+ θ_el)
+x = c (½ − pitch_axis) from the half chord. With the chord turned by θ = pitch + twist (+ θ_el)
 towards feather, the chord frame's axes in frame 4 are e_x = (cos θ, −sin θ, 0) and
 e_y = (sin θ, cos θ, 0).
 """
@@ -59,7 +60,7 @@ def cumulative_trapezoid_matrices(span):
     (sec, ...) (second-order central differences, one-sided at the ends, as ``numpy.gradient``).
 
     The cumulative sums as (sec × sec) matrices: one small matrix product per integral instead of
-    reversed cumulative sums and concatenations (measured ~3 × faster in the time step)."""
+    reversed cumulative sums and concatenations (fewer kernels in the time step)."""
     x = np.asarray(span, dtype=float)
     n = x.size
     dx = np.diff(x)
