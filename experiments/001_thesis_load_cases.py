@@ -29,8 +29,10 @@ def main(argv=None) -> int:
     p.add_argument("--figure", default=None, help="write a bar chart of C_P against HAWC2")
     p.add_argument("--inflow-model", default="blade", choices=["blade", "grid"],
                    help="dynamic inflow following the blade sections (thesis) or on a fixed polar grid (HAWC2)")
+    p.add_argument("--torsion", action=argparse.BooleanOptionalAction, default=None,
+                   help="blade torsion on/off (default: on with the flexible structure, i.e. case 2.0)")
     a = p.parse_args(argv)
-    res = run_cases(a.cases, duration=a.duration, inflow_model=a.inflow_model)
+    res = run_cases(a.cases, duration=a.duration, inflow_model=a.inflow_model, torsion=a.torsion)
     print(table(res))
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=2) + "\n")

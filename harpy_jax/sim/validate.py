@@ -26,11 +26,12 @@ CASES = ("1.0", "1.1", "1.2", "1.3", "1.4", "2.0")
 
 
 def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: int | None = None,
-              progress: bool = False, inflow_model: str = "blade") -> dict:
+              progress: bool = False, inflow_model: str = "blade", torsion: bool | None = None) -> dict:
     """Simulate the cases; returns ``{case: {cp, thrust_N, shaft_torque_Nm, root_Mx_Nm,
     root_My_Nm (structural root moments of blade 1: aerodynamic + gravity + inertia),
     root_Mx_aero_Nm, root_My_aero_Nm (their aerodynamic parts), tip_flap_m, tip_edge_m, cp_hawc2, cp_harpy_thesis, cp_diff_hawc2_pct, wall_s,
-    compile_s}}``."""
+    compile_s}, plus tip_twist_deg where the blades twist}``; ``torsion``: the cases' blade torsion
+    (None: the default, on with the flexible structure, i.e. in case 2.0)."""
     from ..io.turbine_format import load_turbine
     from .case import thesis_case
     from .simulate import simulate, with_sections
@@ -40,7 +41,8 @@ def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: i
         turbine = with_sections(turbine, n_sections)
     out = {}
     for name in cases:
-        res = simulate(turbine, thesis_case(name, duration=duration, inflow_model=inflow_model), progress=progress)
+        res = simulate(turbine, thesis_case(name, duration=duration, inflow_model=inflow_model, torsion=torsion),
+                       progress=progress)
         ch = res.channels
         n = int(round(n_rev * 2.0 * math.pi / 0.673 / res.case.dt))
         n = min(n, len(res.time))
@@ -52,6 +54,8 @@ def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: i
              "root_Mx_Nm": m("root_mx"), "root_My_Nm": m("root_my"),
              "root_Mx_aero_Nm": m("root_mx_aero"), "root_My_aero_Nm": m("root_my_aero"), "tip_flap_m": m("tip_flap"),
              "tip_edge_m": m("tip_edge"), "yaw_moment_Nm": m("yaw_moment")}
+        if "tip_twist" in ch:
+            r["tip_twist_deg"] = math.degrees(m("tip_twist"))
         ref = THESIS_CP[name]
         r["cp_hawc2"] = ref["hawc2"]
         r["cp_harpy_thesis"] = ref["harpy"]
