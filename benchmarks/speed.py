@@ -2,7 +2,7 @@
 
     python benchmarks/speed.py [--json FILE] [--duration 600] [--batch 64] [--batch-duration 600]
                                [--dtypes float64 float32] [--rigid] [--devices N] [--integrator rk4|newmark]
-                               [--all-dofs] [--no-ynn]
+                               [--all-dofs] [--no-ynn] [--no-torsion]
 
 Writes ``{"case_2_0": {"simulated_s", "wall_s", "realtime_factor", "compile_s", "dtype"},
 "batch_64": {..., "aggregate_realtime_factor"}}`` per dtype (``"float32": {...}`` nested when
@@ -34,7 +34,8 @@ sys.path.insert(0, str(ROOT))
 
 
 def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: bool, chunk: int,
-         devices: int = 1, integrator: str = "rk4", all_dofs: bool = False, no_ynn: bool = False) -> dict:
+         devices: int = 1, integrator: str = "rk4", all_dofs: bool = False, no_ynn: bool = False,
+         no_torsion: bool = False) -> dict:
     if no_ynn:
         from harpy_jax.sim.simulate import no_ynn_fusions
 
@@ -56,7 +57,7 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
 
     turbine = hj.load_turbine("dtu_10mw")
     case = thesis_case("2.0", duration=duration, flexible=not rigid, integrator=integrator,
-                       lock_stiff_dofs=not all_dofs)
+                       lock_stiff_dofs=not all_dofs, torsion=False if no_torsion else None)
     model, op = build(turbine, case)
     n_sec = int(turbine.planform.span.shape[0])
     n_total = case.n_steps
@@ -92,7 +93,8 @@ def _one(dtype: str, duration: float, batch: int, batch_duration: float, rigid: 
     simulated = n_chunks * chunk * case.dt
     out = {"case_2_0": {"simulated_s": simulated, "wall_s": wall, "realtime_factor": simulated / wall,
                         "compile_s": compile_s, "dtype": dtype, "n_sections": n_sec,
-                        "flexible": not rigid, "final_power_W": float(p[-1]), "integrator": integrator,
+                        "flexible": not rigid, "torsion": model.torsion is not None,
+                        "final_power_W": float(p[-1]), "integrator": integrator,
                         "all_dofs_active": all_dofs, "us_per_step": 1e6 * wall / (n_chunks * chunk)}}
     if batch:
         speeds = jnp.linspace(6.0, 10.0, batch).astype(op.wind.speed.dtype)
@@ -145,11 +147,13 @@ def main(argv=None) -> int:
     p.add_argument("--all-dofs", action="store_true", help="keep the stiff DOFs active (with --integrator newmark)")
     p.add_argument("--no-ynn", action="store_true",
                    help="XLA's CPU YNNPACK fusions off (harpy_jax.sim.simulate.no_ynn_fusions; faster batches)")
+    p.add_argument("--no-torsion", action="store_true",
+                   help="case 2.0 without the blade torsion (on by default with the flexible structure)")
     p.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a._child:
         res = _one(a._child, a.duration, a.batch, a.batch_duration, a.rigid, a.chunk, a.devices, a.integrator,
-                   a.all_dofs, a.no_ynn)
+                   a.all_dofs, a.no_ynn, a.no_torsion)
         print("RESULT " + json.dumps(res))
         return 0
     results = {}
@@ -158,6 +162,7 @@ def main(argv=None) -> int:
                "--batch-duration", str(a.batch_duration), "--chunk", str(a.chunk), "--devices", str(a.devices),
                "--integrator", a.integrator]
         cmd += (["--rigid"] if a.rigid else []) + (["--all-dofs"] if a.all_dofs else []) + (["--no-ynn"] if a.no_ynn else [])
+        cmd += ["--no-torsion"] if a.no_torsion else []
         proc = subprocess.run(cmd, capture_output=True, text=True)
         line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
         if proc.returncode or not line:

@@ -211,29 +211,31 @@ RIGID = "DTU_10MW_RWT/lac_course_hawc2s/res_hawc2s/dtu_10mw_hawc2s_rigid.opt"
 # table: CP −1.54, −1.42, −2.44, −2.84 % and CT +2.02, +1.02, +2.00, +2.78 % at 5, 7, 9, 11 m/s.
 # The part the flexibility explains, measured with `experiment 007 --flexible` (80 s time
 # simulations, rigid and flexible, at the .pwr's wind, pitch and rotor speed, tilt 0, no shear;
-# flexible − rigid time means, in % of HAWCStab2's P and T): power +0.01, +0.09, +0.14, +0.22 %,
-# thrust +0.11, +0.18, +0.29, +0.41 %, although the flexible run's tip flap deflection matches
-# HAWCStab2's (2.51/2.65, 4.16/4.34, 6.64/6.81, 9.19/9.26 m). So the flap and edge bending explain
-# almost nothing and push the thrust further off; the remainders (CP −1.53, −1.33, −2.30, −2.62 %;
-# CT +2.13, +1.20, +2.29, +3.20 %) are what the project's models lack: the blade's torsion (the
-# flexible model has no torsional degree of freedom; near the C_P-optimal pitch a twist towards
-# feather lowers the thrust at first order and the power only at second order: it could explain
-# the thrust excess, not the power deficit) and HAWCStab2's own BEM details: HAWC2's a(C_T)
-# polynomial instead of Glauert's correction raises P by 1.5–2.8 % and T by 0.6–0.9 % here
-# (experiment 007, a_ct="hawc2": CP +1.22, +0.39, −0.65, −1.34 %, CT +2.92, +1.69, +2.68,
-# +3.37 %), and against HAWC2S with a rigid blade, the same code family, we are +0.75 % in power
-# and +1.0 % in thrust (test_hawc2s_rigid_blade; with a_ct="hawc2" +1.73 % and +1.37 %).
+# flexible − rigid time means, in % of HAWCStab2's P and T). Without blade torsion (earlier run):
+# power +0.01, +0.09, +0.14, +0.22 %, thrust +0.11, +0.18, +0.29, +0.41 % — the flap and edge
+# bending explain almost nothing although the tip flap deflection matches HAWCStab2's. With the
+# quasi-static blade torsion (harpy_jax.sim.torsion, the flexible default; tip twist 0.52, 0.59,
+# 0.99, 1.39° towards feather): power +1.23, +0.27, +0.34, −0.13 %, thrust −2.56, −1.95, −3.32,
+# −4.57 %, remainders (CP −0.31, −1.15, −2.10, −2.96 %; CT −0.55, −0.93, −1.32, −1.79 %): the thrust
+# excess is the torsion (near the C_P-optimal pitch a twist towards feather lowers the thrust at
+# first order and the power only at second order), the 9 and 11 m/s power deficit is not. What
+# remains is HAWCStab2's own BEM details: HAWC2's a(C_T) polynomial instead of Glauert's
+# correction raises P by 1.5–2.8 % and T by 0.6–0.9 % here (experiment 007, a_ct="hawc2": CP +1.22,
+# +0.39, −0.65, −1.34 %, CT +2.92, +1.69, +2.68, +3.37 %), and against HAWC2S with a rigid blade, the
+# same code family, we are +0.75 % in power and +1.0 % in thrust (test_hawc2s_rigid_blade; with
+# a_ct="hawc2" +1.73 % and +1.37 %). These rigid steady checks stay expected failures (the steady
+# solver has no torsion).
 _XFAIL = {
-    (5.0, "ct"): "CT +2.02 % vs flexible HAWCStab2; flexibility (time sim) adds +0.11 %, remainder +2.13 % "
-                 "(no blade torsion in the model; HAWCStab2's BEM details)",
-    (9.0, "cp"): "CP −2.44 % vs flexible HAWCStab2; flexibility (time sim) explains +0.14 %, remainder −2.30 % "
-                 "(no blade torsion; a(C_T) relation: HAWC2's polynomial gives −0.65 %)",
-    (9.0, "ct"): "CT +2.0005 % vs flexible HAWCStab2; flexibility (time sim) adds +0.29 %, remainder +2.29 % "
-                 "(no blade torsion in the model; HAWCStab2's BEM details)",
-    (11.0, "cp"): "CP −2.84 % vs flexible HAWCStab2; flexibility (time sim) explains +0.22 %, remainder −2.62 % "
-                  "(no blade torsion; a(C_T) relation: HAWC2's polynomial gives −1.34 %)",
-    (11.0, "ct"): "CT +2.78 % vs flexible HAWCStab2; flexibility (time sim) adds +0.41 %, remainder +3.20 % "
-                  "(no blade torsion in the model; HAWCStab2's BEM details)",
+    (5.0, "ct"): "CT +2.02 % vs flexible HAWCStab2 (rigid steady BEM); the flexible time sim with blade torsion "
+                 "explains −2.56 %, remainder −0.55 %",
+    (9.0, "cp"): "CP −2.44 % vs flexible HAWCStab2; flexibility with torsion (time sim) explains +0.34 %, remainder "
+                 "−2.10 % (a(C_T) relation: HAWC2's polynomial gives −0.65 %)",
+    (9.0, "ct"): "CT +2.0005 % vs flexible HAWCStab2 (rigid steady BEM); the flexible time sim with blade torsion "
+                 "explains −3.32 %, remainder −1.32 %",
+    (11.0, "cp"): "CP −2.84 % vs flexible HAWCStab2; flexibility with torsion (time sim) explains −0.13 %, remainder "
+                  "−2.96 % (a(C_T) relation: HAWC2's polynomial gives −1.34 %)",
+    (11.0, "ct"): "CT +2.78 % vs flexible HAWCStab2 (rigid steady BEM); the flexible time sim with blade torsion "
+                  "explains −4.57 %, remainder −1.79 %",
 }
 
 

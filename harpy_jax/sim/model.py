@@ -650,7 +650,8 @@ def operating_point(model: SimModel, op: Operation, n_bisect: int = 32, n_newton
                     differentiable: bool = True):
     """The steady point ``(Ω₀ [rad/s], θ₀ [rad], Q_G,0 [N m])`` that ``op.control``'s controller
     holds at the wind of t = 0, from the simulator's own quasi-steady aerodynamics (the same
-    equilibrium as :func:`initial_state`, rigid and at ψ = 0):
+    equilibrium as :func:`initial_state`, rigid and at ψ = 0; with ``model.torsion`` the blades'
+    elastic twist iterated with the induction, on the undeformed prebent blade):
 
     * below rated: Ω from the balance Q(Ω, θ_min) = n_g K Ω²/η (3.98–3.99, D.16), limited to
       [Ω_min, Ω_r]; at a limit the torque is the one that balances Q there (the PI torque loops);
