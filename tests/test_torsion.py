@@ -84,7 +84,7 @@ def test_force_ahead_of_the_shear_centre_twists_towards_stall():
     np.testing.assert_allclose(np.asarray(tors.moment_per_length(quarter, chord, v, zeros, fx, 1.2)), -d * 1000.0)
 
 
-def _brute_force_bent_torque(span, r4, f4, gj):
+def _brute_force_bent_torque(span, r4, f4):
     """T_g(r_i) = −t̂_i · ∫_{r_i}^R (p(s) − p(r_i)) × f(s) ds by an explicit double loop (trapezoid
     over the outboard stations), t̂ from numpy.gradient."""
     n = span.size
@@ -114,7 +114,7 @@ def test_bent_blade_coupling():
     np.testing.assert_allclose(np.asarray(t), 0.0, atol=1e-9 * np.max(np.abs(f4)) * 80.0**2)
     curved = np.stack([0.001 * span**1.5, -3.0 * (span / 80.0) ** 2 + 6.0 * (span / 80.0) ** 3, span], -1)
     t = np.asarray(tors.torque(zeros, zeros, jnp.asarray(curved)[None], jnp.asarray(f4)[None]))[0]
-    ref = _brute_force_bent_torque(span, curved, f4, 1.0e9)
+    ref = _brute_force_bent_torque(span, curved, f4)
     np.testing.assert_allclose(t, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
     # a blade bent downwind (y grows outboard) with a driving force f_x twists towards feather
     bent = np.stack([np.zeros(17), 5.0 * (span / 80.0) ** 2, span], -1)
