@@ -262,6 +262,34 @@ def test_hawcstab2_pwr_within_2_percent(shared, dtu, dtu_solve, v, q):
     assert abs(ours / ref - 1) <= 0.02, f"{q} at {v} m/s: {ours:.4f} vs {ref:.4f}"
 
 
+# The steady BEM with the blade's quasi-static torsion (``torsion=QuasiStaticTorsion``: the elastic
+# twist of the undeformed prebent blade under its loads), the same check: measured CP −0.36, −1.26,
+# −2.27, −3.18 % and CT −0.67, −1.06, −1.48, −1.87 % (power −0.33, −1.36, −2.34, −2.94 %, thrust
+# −0.63, −1.16, −1.54, −1.62 %) of the .pwr at 5, 7, 9, 11 m/s; the tip twist 0.52, 0.58, 0.96, 1.31°
+# towards feather. The thrust excess of the rigid blade is the torsion; the
+# power deficit at 9 and 11 m/s is not (HAWC2's a(C_T) polynomial, see above, is the candidate).
+_XFAIL_TORSION = {
+    (9.0, "cp"): "CP −2.27 % vs flexible HAWCStab2 with torsion (−2.44 % without): not the torsion",
+    (11.0, "cp"): "CP −3.18 % vs flexible HAWCStab2 with torsion (−2.84 % without): not the torsion",
+}
+
+
+@pytest.mark.parametrize(
+    "v,q",
+    [pytest.param(v, q, marks=pytest.mark.xfail(strict=True, reason=_XFAIL_TORSION[(v, q)]))
+     if (v, q) in _XFAIL_TORSION else (v, q) for v, q in _CASES],
+)
+def test_hawcstab2_pwr_within_2_percent_with_torsion(shared, dtu, v, q):
+    from harpy_jax.sim.torsion import QuasiStaticTorsion
+
+    t, sp = dtu
+    row = _pwr(shared)[v]
+    res = steady_state(t, v, row[9] * RPM, row[8] * DEG, polars=sp, torsion=QuasiStaticTorsion.from_turbine(t))
+    ours = float(res.cp if q == "cp" else res.ct)
+    ref = row[3] if q == "cp" else row[4]
+    assert abs(ours / ref - 1) <= 0.02, f"{q} at {v} m/s: {ours:.4f} vs {ref:.4f}"
+
+
 def test_hawc2s_rigid_blade(shared, dtu, dtu_solve):
     """HAWC2S (DTU LAC course, compute_steady_states nobladedeform, 50 aero sections) rigid-blade
     aero power and thrust at its own pitch and rotor speed, 7–11 m/s (fine pitch). Measured: +0.75 %

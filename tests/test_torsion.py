@@ -270,3 +270,46 @@ def test_rated_pitch_at_15_m_s_drops_like_hawc2s():
     f = jax.jit(lambda m: sm.operating_point(m, op, differentiable=False)[1])
     change = math.degrees(float(f(_with_torsion(model, tb))) - float(f(model)))
     assert change == pytest.approx(10.282308 - 10.819196, abs=0.15)
+
+
+@pytest.fixture(scope="module")
+def steady_pair(setup):
+    """The steady BEM on the setup's turbine (8 sections, no tilt or cone) at its point, without
+    and with torsion."""
+    from harpy_jax.aero.steady import steady_state
+
+    model, tors, op, _, _ = setup
+    tb, om, v = model.turbine, float(op.rotor_speed.value[0]), float(op.wind.speed)
+    return (tb, tors.torsion, om, v, steady_state(tb, v, om, 0.0),
+            steady_state(tb, v, om, 0.0, torsion=tors.torsion))
+
+
+def test_steady_solver_torsion_matches_the_simulator_equilibrium(setup, steady_pair):
+    """The steady BEM with torsion (outer fixed point around the implicitly differentiated solve)
+    and the time simulator's equilibrium (rigid, axial wind, static polars) with torsion are
+    different BEM implementations sharing the torsion model: the same elastic twist (to 1 % of
+    the tip value) and the same relative thrust change (to 0.2 % of the thrust). (With the
+    40-section blade, 9 m/s, 8.19 rpm, cone 2.5°: tip twist 0.960° steady vs 0.959°, thrust
+    −3.41 % vs −3.39 %.)"""
+    model, tors, op, s0, s1 = setup
+    _, _, _, _, r0, r1 = steady_pair
+    assert r0.elastic_twist is None
+    t0 = float(_run(model, s0, op, 4)[1]["thrust"][0])
+    t1 = float(_run(tors, s1, op, 4)[1]["thrust"][0])
+    tw_sim = np.asarray(s1.torsion[0])
+    np.testing.assert_allclose(np.asarray(r1.elastic_twist), tw_sim, atol=0.01 * tw_sim[-1])
+    d_steady = float(r1.thrust_N / r0.thrust_N) - 1.0
+    assert d_steady < -0.01 and abs(d_steady - (t1 / t0 - 1.0)) < 2e-3
+
+
+@pytest.mark.slow
+def test_steady_solver_torsion_gradient(steady_pair):
+    """d C_P / d pitch of the steady BEM with torsion equals central differences."""
+    from harpy_jax.aero.steady import steady_state
+
+    tb, tors, om, v, _, _ = steady_pair
+    f = jax.jit(lambda th: steady_state(tb, v, om, th, torsion=tors).cp)
+    g = float(jax.jit(jax.grad(lambda th: steady_state(tb, v, om, th, torsion=tors).cp))(0.02))
+    fd = (float(f(0.02 + 1e-6)) - float(f(0.02 - 1e-6))) / 2e-6
+    assert np.isfinite(g)
+    np.testing.assert_allclose(g, fd, rtol=1e-6)

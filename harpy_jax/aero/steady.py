@@ -82,7 +82,7 @@ from jaxtyping import Array, Float
 
 from ..turbine import Planform, Rotor, Turbine
 from .bem_core import RHO_AIR, prandtl_tip_loss, section_loads
-from .polars import SectionPolars, section_polars, wrap_angle
+from .polars import SectionPolars, lookup, section_polars, wrap_angle
 
 _EPS_PHI = 1e-6
 _N_BISECT = 60       # φ bisection steps: π/2 / 2^60 ≈ 1e-18 rad
@@ -108,6 +108,8 @@ class SteadyResult(eqx.Module):
         f_axial: out-of-plane force per unit blade length, thrust-wise (thesis f_y) [N/m].
         tip_loss: Prandtl's F [-].
         residual: the BEM residual at the solution, max over azimuth [m/s] (~1e-14).
+        elastic_twist: the blade's quasi-static elastic twist towards feather [rad] with
+            ``torsion`` (:func:`steady_bem`), else None.
     """
 
     cp: Float[Array, ""]
@@ -128,6 +130,7 @@ class SteadyResult(eqx.Module):
     f_axial: Float[Array, " sec"]
     tip_loss: Float[Array, " sec"]
     residual: Float[Array, " sec"]
+    elastic_twist: Float[Array, " sec"] | None = None
 
 
 class _Elem(NamedTuple):
@@ -352,6 +355,8 @@ def steady_bem(
     n_azimuth: int | None = None,
     wake: str = "equilibrium",
     a_ct: str = "glauert",
+    torsion=None,
+    torsion_iterations: int = 6,
 ) -> SteadyResult:
     """Solve the steady BEM of the rigid rotor.
 
@@ -376,9 +381,17 @@ def steady_bem(
         a_ct: the axial momentum relation (static): ``"glauert"`` (default, thesis 3.80/3.84 as
             above) or ``"hawc2"``: HAWC2's polynomial a = p(C_T/F) (Madsen et al., Wind Energ.
             Sci. 5, 2020), for comparisons with HAWC2/HAWCStab2 (``glauert`` is then ignored).
+        torsion: None (torsionally rigid) or a :class:`harpy_jax.sim.torsion.QuasiStaticTorsion`
+            (``QuasiStaticTorsion.from_turbine(turbine)``): the blade's quasi-static elastic twist
+            under the section loads, by ``torsion_iterations`` (static) outer fixed-point
+            iterations of the BEM solve with the twist added to the section pitch (the loop gain
+            is ~0.02, experiments/014: six iterations converge to round-off); each inner solve
+            keeps its implicit differentiation, the outer iterations are differentiated through.
+            The undeformed prebent blade (no flap deflection: the bent-blade coupling sees the
+            prebend only).
 
     Returns:
-        :class:`SteadyResult`.
+        :class:`SteadyResult` (``elastic_twist``: the twist [rad] with ``torsion``, else None).
     """
     if a_ct not in ("glauert", "hawc2"):
         raise ValueError(f"a_ct must be 'glauert' or 'hawc2', got {a_ct!r}")
@@ -424,6 +437,25 @@ def steady_bem(
     e = _Elem(vx=vx, vy=vy, sigma=bc(sigma[None, :]), theta=bc(theta[None, :]),
               cos2g=bc((cos_g * cos_g)[None, :]), r=bc(r[None, :]), active=bc(active[None, :]))
     opts = (tip_loss, glauert, drag, induction_drag, a_ct)
+    theta_el = None
+    if torsion is not None:
+        chord_b = bc(planform.chord[None, :])
+        zero = jnp.zeros_like(s)
+        r4 = jnp.broadcast_to(jnp.stack([planform.sweep + zero, y_pb + zero, rotor.hub_radius + s], -1),
+                              shape + (3,))
+
+        def twist_of(th_el):
+            e_t = e._replace(theta=e.theta + th_el)
+            ph = _solve_phi(e_t, sp, B, R_tl, opts)
+            _, a_, ap_, al_, cl_, cd_, _ = _element_state(ph, e_t, sp, B, R_tl, *opts)
+            vr2 = (vx * (1.0 - a_)) ** 2 + (vy * (1.0 + ap_)) ** 2
+            _, _, fa, ft = section_loads(rho, chord_b, vr2, cl_, cd_, ph)
+            f4 = jnp.stack([jnp.where(e.active, ft, 0.0), jnp.where(e.active, fa, 0.0), jnp.zeros_like(fa)], -1)
+            cm = lookup(sp, al_).cm
+            return torsion.elastic_twist(e_t.theta, planform.chord, jnp.sqrt(vr2), cm, f4, r4, rho)
+
+        theta_el = jax.lax.fori_loop(0, torsion_iterations, lambda _, t: twist_of(t), jnp.zeros(shape, s.dtype))
+        e = e._replace(theta=e.theta + theta_el)
     phi = _solve_phi(e, sp, B, R_tl, opts)
     res, a, a_prime, alpha, cl, cd, F = _element_state(phi, e, sp, B, R_tl, *opts)
     v_rel_sq = (vx * (1.0 - a)) ** 2 + (vy * (1.0 + a_prime)) ** 2
@@ -447,6 +479,7 @@ def steady_bem(
         alpha=m(alpha), phi=m(phi), a=m(a), a_prime=m(a_prime), w_axial=m(a * vx),
         w_tangential=m(a_prime * vy), cl=m(cl), cd=m(cd), f_tangential=m(f_tan),
         f_axial=m(f_ax), tip_loss=m(F), residual=jnp.max(jnp.abs(res), axis=0),
+        elastic_twist=None if theta_el is None else m(theta_el),
     )
 
 
@@ -478,7 +511,8 @@ def steady_state(turbine: Turbine, wind_speed, rotor_speed, pitch, yaw=0.0, *,
         polars: the section polars, if already computed (:func:`turbine_section_polars`); saves
             recomputing them in a loop.
         **kwargs: options of :func:`steady_bem` (``tilt``, ``rho``, ``tip_loss``, ``glauert``,
-            ``drag``, ``induction_drag``, ``n_azimuth``, ``wake``, ``a_ct``).
+            ``drag``, ``induction_drag``, ``n_azimuth``, ``wake``, ``a_ct``, ``torsion``,
+            ``torsion_iterations``).
 
     Returns:
         :class:`SteadyResult` (power, thrust, torque, C_P, C_T and spanwise arrays of blade 1).
@@ -523,5 +557,6 @@ def result_to_json(res: SteadyResult) -> dict:
             "r_m": lst(res.r), "alpha_deg": lst(res.alpha, deg), "phi_deg": lst(res.phi, deg),
             "a": lst(res.a), "a_prime": lst(res.a_prime), "cl": lst(res.cl), "cd": lst(res.cd),
             "fx_N_per_m": lst(res.f_tangential), "fy_N_per_m": lst(res.f_axial),
+            **({} if res.elastic_twist is None else {"elastic_twist_deg": lst(res.elastic_twist, deg)}),
         },
     }

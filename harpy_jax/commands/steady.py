@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rho", type=float, default=None, help="air density [kg/m^3] (default 1.225)")
     parser.add_argument("--a-ct", choices=("glauert", "hawc2"), default="glauert",
                         help="axial momentum relation: Glauert's correction (default) or HAWC2's a(C_T) polynomial")
+    parser.add_argument("--torsion", action="store_true",
+                        help="with the blade's quasi-static elastic twist (harpy_jax.sim.torsion; undeformed prebent blade)")
     parser.add_argument("--json", metavar="FILE", default=None, help="write the result as JSON")
     parser.add_argument("--spanwise", action="store_true", help="also print the spanwise table")
 
@@ -58,6 +60,10 @@ def run(args: argparse.Namespace) -> int:
         opts["rho"] = rho
     if args.a_ct != "glauert":
         opts["a_ct"] = args.a_ct
+    if getattr(args, "torsion", False):
+        from ..sim.torsion import QuasiStaticTorsion
+
+        opts["torsion"] = QuasiStaticTorsion.from_turbine(turbine)
     res = steady_state(turbine, args.wind, args.rpm * math.pi / 30.0, args.pitch * deg, yaw, **opts)
     out = result_to_json(res)
     print(f"{turbine.name}: V = {args.wind:g} m/s, {args.rpm:g} rpm, pitch {args.pitch:g} deg, "
