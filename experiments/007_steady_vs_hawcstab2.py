@@ -34,6 +34,10 @@ centrifugal stiffening), cone, prebend, Prandtl's tip correction, HAWC2's induct
 project's flexible model has flapwise and edgewise bending modes and, by default, the blades'
 quasi-static torsion (:mod:`harpy_jax.sim.torsion`; ``--no-torsion`` switches it off).
 
+The steady BEM with the blade's quasi-static torsion (``steady_state(..., torsion=...)``,
+:mod:`harpy_jax.sim.torsion`, the undeformed prebent blade) at the same points (JSON
+``steady_torsion``).
+
 Last, the rigid steady BEM with HAWC2's a(C_T) polynomial (``a_ct="hawc2"``) instead of Glauert's
 correction, at the same points: the sensitivity to the axial momentum relation.
 """
@@ -240,6 +244,24 @@ def main(argv=None) -> int:
     print("  dCP%, dCT%: each code's own C_P, C_T (HAWCStab2: area π·tip_z²); dP%, dT%: power and "
           "thrust ratios; tip_HS2: HAWCStab2's flapwise tip deflection [m];")
     print("  'bent': the rigid BEM on the blade bent to HAWCStab2's tip deflection (flap only, no torsion).")
+
+    # the steady BEM with the blade's quasi-static torsion (undeformed prebent blade)
+    from harpy_jax.sim.torsion import QuasiStaticTorsion
+
+    tq = QuasiStaticTorsion.from_turbine(tb)
+    out["steady_torsion"] = {}
+    print("\nSteady BEM with blade torsion (steady_state(..., torsion=QuasiStaticTorsion)) vs the .pwr")
+    print(f"{'V':>4} | {'dCP%':>6} {'dCT%':>6} | {'dP%':>6} {'dT%':>6} | {'tip twist':>9}")
+    for v in (5.0, 7.0, 9.0, 11.0):
+        row = pwr[v]
+        res = steady_state(tb, v, row[9] * RPM, row[8] * DEG, polars=sp, torsion=tq)
+        d = {"cp_rel_diff": float(res.cp) / row[3] - 1, "ct_rel_diff": float(res.ct) / row[4] - 1,
+             "power_rel_diff": float(res.power_W) / (row[1] * 1e3) - 1,
+             "thrust_rel_diff": float(res.thrust_N) / (row[2] * 1e3) - 1,
+             "tip_twist_deg": math.degrees(float(res.elastic_twist[-1]))}
+        out["steady_torsion"][f"{v:g}"] = d
+        print(f"{v:4.0f} | {100 * d['cp_rel_diff']:+6.2f} {100 * d['ct_rel_diff']:+6.2f} | "
+              f"{100 * d['power_rel_diff']:+6.2f} {100 * d['thrust_rel_diff']:+6.2f} | {d['tip_twist_deg']:9.3f}")
 
     if args.flexible:
         out["time_simulation"] = flexible_table(tb, pwr, out["points"], args.duration, args.n_rev,
