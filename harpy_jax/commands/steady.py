@@ -67,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     res = steady_state(turbine, args.wind, args.rpm * math.pi / 30.0, args.pitch * deg, yaw, **opts)
     out = result_to_json(res)
     print(f"{turbine.name}: V = {args.wind:g} m/s, {args.rpm:g} rpm, pitch {args.pitch:g} deg, "
-          f"yaw {args.yaw:g} deg (rigid rotor, steady BEM)")
+          f"yaw {args.yaw:g} deg (rigid rotor, steady BEM"
+          f"{', blade torsion' if getattr(args, 'torsion', False) else ''})")
     print(f"  CP = {out['cp']:.4f}   CT = {out['ct']:.4f}   P = {out['power_W'] / 1e3:.1f} kW   "
           f"T = {out['thrust_N'] / 1e3:.1f} kN   Q = {out['torque_Nm'] / 1e3:.1f} kN m")
     if args.spanwise:
