@@ -171,7 +171,7 @@ def test_equilibrium_is_settled_and_the_lag_converges(setup):
     """The initial equilibrium iterates the twist with the induction: G(θ₀) = θ₀ to 1e-8 rad, a
     short run keeps it (the one-step lag changes nothing at a settled point), and the loop gain
     ∂G/∂θ_el (spectral radius) is far below 1, so θ_k+1 = G(θ_k) converges (at 11 m/s and
-    the .pwr's 9.6 rpm, flexible 40-section DTU 10 MW: 0.023, experiments/014)."""
+    the .pwr's 9.6 rpm, flexible 40-section DTU 10 MW: 0.023, experiments/015)."""
     _, model, op, _, s0 = setup
 
     @jax.jit
@@ -257,7 +257,7 @@ def test_missing_state_is_a_clear_error(setup):
 @pytest.mark.slow
 def test_rated_pitch_at_15_m_s_drops_like_hawc2s():
     """With torsion the pitch for rated power at 15 m/s (the controller's operating point, rigid
-    prebent blade at ψ = 0) drops by 0.65° (measured, experiments/014); HAWC2S's flexible minus
+    prebent blade at ψ = 0) drops by 0.65° (measured, experiments/015); HAWC2S's flexible minus
     rigid optimum is 10.282308° − 10.819196° = −0.537° (lac_course_hawc2s/data/dtu_10mw_flex.opt
     and dtu_10mw_rigid.opt, 15 m/s). Within 0.15° of it (HAWC2S's difference also has the flap
     deflection, which this undeformed-blade operating point lacks)."""

@@ -385,7 +385,7 @@ def steady_bem(
             (``QuasiStaticTorsion.from_turbine(turbine)``): the blade's quasi-static elastic twist
             under the section loads, by ``torsion_iterations`` (static) outer fixed-point
             iterations of the BEM solve with the twist added to the section pitch (the loop gain
-            is ~0.02, experiments/014: six iterations converge to round-off); each inner solve
+            is ~0.02, experiments/015: six iterations converge to round-off); each inner solve
             keeps its implicit differentiation, the outer iterations are differentiated through.
             The undeformed prebent blade (no flap deflection: the bent-blade coupling sees the
             prebend only).

@@ -129,7 +129,7 @@ class Case:
             :func:`harpy_jax.sim.structure.flexible_kinematics`); False keeps all active.
         torsion: the blades' quasi-static elastic twist under their aerodynamic torque
             (:mod:`harpy_jax.sim.torsion`; ``[structure] torsion``); None (default): on with the
-            flexible structure, off for the rigid turbine (experiments/014 and 003: with it the
+            flexible structure, off for the rigid turbine (experiments/015 and 003: with it the
             flexible DTU 10 MW is closer to HAWCStab2's flexible .pwr — above-rated pitch within
             0.2° instead of 0.6–0.9° high, 7–11 m/s thrust within 1 % instead of +1.8–4 % —
             for ~15 % more time per step).

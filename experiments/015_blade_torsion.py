@@ -17,7 +17,7 @@ flexible-vs-rigid evidence on the DTU 10 MW.
    twist to the twist of the resulting loads (induction and deflection held), at the 11 m/s point:
    the time step's fixed-point iteration θ_k+1 = G(θ_k) converges where it is below 1.
 
-Usage: ``HARPY_SHARED=/work/shared python experiments/014_blade_torsion.py [--json FILE]
+Usage: ``HARPY_SHARED=/work/shared python experiments/015_blade_torsion.py [--json FILE]
 [--sections N]``
 """
 
