@@ -2,7 +2,7 @@
 
     python experiments/002_load_case_2_1.py [--json FILE] [--seeds 6] [--duration 1000]
         [--discard 400] [--dt 0.02] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
-        [--devices N] [--box-dtype float32|float64] [--no-ynn]
+        [--devices N] [--box-dtype float32|float64] [--no-ynn] [--tower-shadow none|potential]
 
 Boxes: harpy_jax.wind.mann with the thesis's parameters (L = 33.6 m, Γ = 3.9, αε^{2/3} = 0.124),
 nx × nyz × nyz points, dx = u·T/nx, dy = dz = 6 m (a 186 m square over the 178 m rotor), one
@@ -21,6 +21,11 @@ to float64, bit for bit (checked on the 2 × 200 s run), with half the box memor
 faster step on the loaded machine (benchmarks/results/README.md). Thesis (HAWC2) M_y,eq = 8.073e6 N m. ``--grad-duration S``: also
 d(M_y,eq)/d(chord scale) by jax.jvp against a central difference with the cycles held fixed,
 on one seed of S seconds (:func:`chord_gradient`, also used by tests/test_fatigue.py).
+``--tower-shadow potential``: the turbulent wind with the tower's potential flow added
+(:class:`harpy_jax.wind.TowerShadow`, the radius table of the htc's ``tower_shadow_potential_2``:
+4.15 m at the base, 2.75 m at 115.63 m), as HAWC2's DLB master file has it on
+(``tower_shadow_method 3``); the step-wind htc files the turbine is converted from have it off
+(``0``), and the thesis does not say which its HAWC2 run of case 2.1 used. Default ``none``.
 
 Channel names: harpy_jax.sim's root_mx is the moment about x4 (flapwise bending), root_my
 about y4 (edgewise), see harpy_jax.sim.simulate.CHANNELS. Both are the structural (internal)
@@ -55,7 +60,7 @@ import numpy as np  # noqa: E402
 
 from harpy_jax import fatigue  # noqa: E402
 from harpy_jax.sim.simulate import batch_runner  # noqa: E402
-from harpy_jax.wind import TurbulentWind, WindBox  # noqa: E402
+from harpy_jax.wind import TowerShadow, TurbulentWind, WindBox  # noqa: E402
 from harpy_jax.wind.mann import mann_box  # noqa: E402
 
 THESIS_MY_EQ = 8.073e6  # thesis table 58, HAWC2
@@ -63,13 +68,14 @@ THESIS_RECORD_S = 6 * 600.0  # thesis ch. 5.2.2: 6 seeds × the last 600 s of 10
 CHANNELS = ("root_mx", "root_my", "root_mx_aero", "root_my_aero", "shaft_torque", "tilt_moment", "yaw_moment")
 
 
-def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None):
-    """Thesis case 2.0 (flexible unless ``rigid``) on the DTU 10 MW: (turbine, case, model, op)."""
+def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None, tower_shadow: str = "none"):
+    """Thesis case 2.0 (flexible unless ``rigid``) on the DTU 10 MW: (turbine, case, model, op);
+    ``tower_shadow``: the case's ``[wind] tower_shadow``."""
     from harpy_jax import load_turbine
     from harpy_jax.sim.case import thesis_case
     from harpy_jax.sim.simulate import build, with_sections
 
-    case = thesis_case("2.0", duration=duration, dt=dt, flexible=not rigid)
+    case = thesis_case("2.0", duration=duration, dt=dt, flexible=not rigid, tower_shadow=tower_shadow)
     turbine = load_turbine(case.turbine)
     if n_sections is not None:
         turbine = with_sections(turbine, n_sections)
@@ -79,7 +85,8 @@ def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None
 
 def make_runner(model, op, n_steps: int, dx: float, dyz: float, u: float, hub_h: float):
     """``one(uvw, chord_scale) -> {channel: (steps, ...)}``: the case with its steady wind
-    replaced by a :class:`TurbulentWind` of the box ``uvw`` (3, nx, ny, nz), and the blade chord
+    replaced by a :class:`TurbulentWind` of the box ``uvw`` (3, nx, ny, nz) (inside the case's
+    :class:`~harpy_jax.wind.TowerShadow` when it has one), and the blade chord
     scaled by ``chord_scale``. The scale is applied to the built model's ``turbine.planform.chord``
     with ``eqx.tree_at``: :func:`harpy_jax.sim.simulate.build` stores the turbine in the model
     as given and derives nothing from the chord (the flexible kinematics come from the
@@ -92,7 +99,10 @@ def make_runner(model, op, n_steps: int, dx: float, dyz: float, u: float, hub_h:
                         model.turbine.planform.chord * chord_scale)
         wind = TurbulentWind(box=WindBox(uvw=uvw, dx=dx, dy=dyz, dz=dyz), speed=jnp.asarray(u),
                              hub_height=jnp.asarray(hub_h), exponent=jnp.asarray(0.2))
-        o = eqx.tree_at(lambda x: x.wind, op, wind)
+        if isinstance(op.wind, TowerShadow):
+            o = eqx.tree_at(lambda x: x.wind.wind, op, wind)
+        else:
+            o = eqx.tree_at(lambda x: x.wind, op, wind)
         s0 = initial_state(m, o)
         _, outs, _ = run(m, s0, o, n_steps)
         return {k: outs[k] for k in CHANNELS}
@@ -150,6 +160,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-ynn", action="store_true",
                    help="keep XLA's CPU backend from using YNNPACK kernels (harpy_jax.sim.simulate."
                         "no_ynn_fusions: faster for vmapped batches, same results to round-off)")
+    p.add_argument("--tower-shadow", choices=("none", "potential"), default="none",
+                   help="the tower's potential flow added to the turbulent wind (default none)")
     p.add_argument("--grad-duration", type=float, default=0.0,
                    help="also d(M_y,eq)/d(chord scale), AD vs FD, on one seed of this length "
                         "[s] (0: skip); first half discarded")
@@ -164,7 +176,7 @@ def main(argv=None) -> int:
         no_ynn_fusions()  # before the first computation
 
     u = 8.0
-    turbine, case, model, op = setup(a.duration, a.dt, a.rigid)
+    turbine, case, model, op = setup(a.duration, a.dt, a.rigid, tower_shadow=a.tower_shadow)
     hub_h = float(turbine.rotor.hub_height)
     dx = u * a.duration / a.nx
     dyz = 6.0
@@ -238,11 +250,11 @@ def main(argv=None) -> int:
         "means_Nm": {k: float(np.mean(v)) for k, v in sig.items()},
         "per_seed": per_seed, "wall_s": wall_s, "compile_s": compile_s, "box_gen_s": box_s,
         "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices, "no_ynn_fusions": "xla_cpu_experimental_ynn_fusion_type" in os.environ.get("XLA_FLAGS", ""),
-        "box_dtype": a.box_dtype,
+        "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow,
         "backend": jax.default_backend(),
     }
     if a.grad_duration > 0:
-        _, gcase, gmodel, gop = setup(a.grad_duration, a.dt, a.rigid)
+        _, gcase, gmodel, gop = setup(a.grad_duration, a.dt, a.rigid, tower_shadow=a.tower_shadow)
         gnx = 1024
         gdx = u * a.grad_duration / gnx
         gbox = mann_box(keys[0], 0.124, **dict(grid, nx=gnx, dx=gdx)).astype(a.box_dtype)

@@ -21,6 +21,7 @@ from .turbine import (
     Planform,
     Polars,
     Rotor,
+    Tower,
     Turbine,
 )
 
@@ -35,6 +36,7 @@ __all__ = [
     "Planform",
     "Polars",
     "Rotor",
+    "Tower",
     "Turbine",
     "__version__",
     "load_turbine",

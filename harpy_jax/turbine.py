@@ -170,6 +170,21 @@ class NacelleTower(eqx.Module):
     g_sy: Float[Array, ""]
 
 
+class Tower(eqx.Module):
+    """The tower as the wind sees it: its radius along its height, for the potential-flow tower
+    shadow (:class:`harpy_jax.wind.TowerShadow`). The tower axis is frame 0's z axis.
+
+    Attributes:
+        height: stations, height above the tower base (the ground) along the tower axis [m],
+            strictly increasing, at least two.
+        radius: outer tower radius at those heights [m] (HAWC2 ``tower_shadow_potential_2``
+            radius, or half the ``aerodrag`` diameter), linear in between.
+    """
+
+    height: Float[Array, " sta"]
+    radius: Float[Array, " sta"]
+
+
 class Drivetrain(eqx.Module):
     """Drivetrain.
 
@@ -210,7 +225,10 @@ class ControllerData(eqx.Module):
 
 
 class Turbine(eqx.Module):
-    """A whole turbine: the static model that every simulation reads."""
+    """A whole turbine: the static model that every simulation reads.
+
+    ``tower`` is None for a turbine folder without a tower table (no tower shadow possible).
+    """
 
     name: str = eqx.field(static=True)
     rotor: Rotor
@@ -220,3 +238,4 @@ class Turbine(eqx.Module):
     nacelle: NacelleTower
     drivetrain: Drivetrain
     controller: ControllerData
+    tower: Tower | None = None

@@ -307,3 +307,20 @@ def test_shipped_format_readme_is_the_schema():
         assert f"### `[{sec}]`" in text
         for key, f in schema.items():
             assert f"| `{key}` | {f.kind} | {f.unit} |" in text
+
+
+def test_tower_table_is_optional_and_checked(folder):
+    """The tower table (for the tower shadow) may be left out; when given it needs two or more
+    stations of increasing height and non-negative radii."""
+    assert read_turbine(folder).tower["radius"].tolist() == [4.15, 2.75]
+    _edit(folder / "turbine.toml", 'tower = "tower.csv"', 'tower = "no_tower.csv"')
+    _raises(folder, "no_tower.csv", "tables.tower", "a CSV table file")
+    _edit(folder / "turbine.toml", 'tower = "no_tower.csv"', "")
+    assert read_turbine(folder).tower is None
+    _edit(folder / "turbine.toml", "[tables]\n", '[tables]\ntower = "tower.csv"\n')
+    (folder / "tower.csv").write_text("height [m],radius [m]\n0.0,4.15\n")
+    _raises(folder, "tower.csv", "rows", "at least 2 rows")
+    (folder / "tower.csv").write_text("height [m],radius [m]\n0.0,4.15\n115.63,-2.75\n")
+    _raises(folder, "tower.csv", "radius [m] (row 3)", "non-negative values")
+    (folder / "tower.csv").write_text("height [m],radius [m]\n115.63,2.75\n0.0,4.15\n")
+    _raises(folder, "tower.csv", "height [m] (row 3)", "strictly increasing heights along the tower")

@@ -1,4 +1,5 @@
-"""``harpy run [CASE.toml] [--out DIR]``: simulate a load case, write NetCDF + summary.json.
+"""``harpy run [CASE.toml] [--out DIR] [--tower-shadow none|potential]``: simulate a load case,
+write NetCDF + summary.json.
 
 Without a case file it runs the built-in default, the thesis's load case 2.0 (table 51: DTU 10 MW,
 8 m/s, Ω = 0.673 rad/s, pitch 0, tilt 5°, cone 2.5°, power-law shear 0.2, flexible structure,
@@ -24,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override the case's time integrator (newmark: implicit Newmark-beta, for stiff structures)")
     parser.add_argument("--all-dofs", action="store_true",
                         help="keep the DOFs too stiff for an explicit step active (lock_stiff_dofs = false; with --integrator newmark)")
+    parser.add_argument("--tower-shadow", choices=("none", "potential"), default=None,
+                        help="override the case's [wind] tower_shadow (potential: the tower's potential flow)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -83,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
         case = case.replace(integrator=args.integrator)
     if args.all_dofs:
         case = case.replace(lock_stiff_dofs=False)
+    if args.tower_shadow is not None:
+        case = case.replace(tower_shadow=args.tower_shadow)
     turbine = load_turbine(case.turbine)
     col = Collector(case, turbine.planform.span)
     error = None

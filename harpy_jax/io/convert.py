@@ -24,7 +24,8 @@ import numpy as np
 from .._errors import InputError
 from . import hawc2
 from .turbine_format import (
-    DATASHEET, FORMAT_VERSION, PLANFORM_COLUMNS, POLAR_COLUMNS, STRUCTURE_COLUMNS, fmt, write_table,
+    DATASHEET, FORMAT_VERSION, PLANFORM_COLUMNS, POLAR_COLUMNS, STRUCTURE_COLUMNS, TOWER_COLUMNS, fmt,
+    write_table,
 )
 
 XLSX_NAME = "WT_general_properties.xlsx"
@@ -220,6 +221,40 @@ def _polar_file_name(profile_name: str, used: set[str]) -> str:
     return f"polars/{name}.csv"
 
 
+def tower_radius_table(htc: hawc2.HtcBlock, htc_path: Path) -> tuple[dict[str, np.ndarray], str] | None:
+    """The tower's radius along its height for the tower shadow, and where it came from.
+
+    From the wind block's ``tower_shadow_potential_2`` (``radius z R`` lines, z the distance
+    from the tower body's node 1, the tower base, along the tower), whatever
+    ``tower_shadow_method`` says (the DTU 10 MW step-wind files hold the table with the method
+    0, the DLB master file with 3); else half the diameters of the tower's ``aerodrag_element``
+    (``sec z C_d D``); else None (no table).
+    """
+    wind = htc.block("wind")
+    pot = wind.block("tower_shadow_potential_2") if wind is not None else None
+    if pot is not None:
+        link = pot.get("tower_mbdy_link")
+        if link is None or not link.values or link.values[0].lower() != "tower":
+            raise InputError(htc_path, f"wind: tower_shadow_potential_2 (line {pot.lineno})",
+                             "tower_mbdy_link tower (heights along the tower body)", link.values if link else None)
+        rows = [ln.floats(htc_path, 2) for ln in pot.all("radius")]
+        what = f"htc wind tower_shadow_potential_2 (line {pot.lineno})"
+    else:
+        drag = htc.block("aerodrag")
+        elems = [] if drag is None else [
+            b for b in drag.blocks_named("aerodrag_element")
+            if b.get("mbdy_name") is not None and b.get("mbdy_name").values[0].lower() == "tower"]
+        if not elems:
+            return None
+        rows = [(z, 0.5 * d) for z, _cd, d in (ln.floats(htc_path, 3) for ln in elems[0].all("sec"))]
+        what = f"half the htc aerodrag_element tower diameters (line {elems[0].lineno})"
+    table = {"height": np.array([r[0] for r in rows]), "radius": np.array([r[1] for r in rows])}
+    if len(rows) < 2 or np.any(np.diff(table["height"]) <= 0) or np.any(table["radius"] < 0):
+        raise InputError(htc_path, what, "two or more stations of increasing height and non-negative radius",
+                         rows)
+    return table, what
+
+
 def _integral_inverse(r, gip) -> float:
     """1 / ∫ dr / (G I_p): the torsional spring of a body (trapezoid over its st stations)."""
     return float(1.0 / np.trapezoid(1.0 / np.asarray(gip), np.asarray(r)))
@@ -347,8 +382,12 @@ def hawc2_to_folder(
     if 4 not in servo:
         raise InputError(htc_path, "dll generator_servo init constant 4", "the generator efficiency [-]")
 
+    tower_table = tower_radius_table(htc, htc_path)
+
     # ---- write ----
     out.mkdir(parents=True, exist_ok=True)
+    if tower_table is not None:
+        write_table(out / "tower.csv", TOWER_COLUMNS, tower_table[0])
     write_table(out / "planform.csv", PLANFORM_COLUMNS, planform)
     write_table(out / "blade_structure.csv", STRUCTURE_COLUMNS, structure)
     used: set[str] = set()
@@ -430,6 +469,8 @@ def hawc2_to_folder(
     section("[tables]")
     field("planform", "planform.csv", f"planform at the {len(ae.r)} sections of {ae_file.name} set {ae_set}; twist/prebend/sweep from the {blade} c2_def")
     field("structure", "blade_structure.csv", f"{st_file.name} set {bl.st_set[0]}.{bl.st_set[1]} (EI = E·I, GJ = G·I_p, EA = E·A)")
+    if tower_table is not None:
+        field("tower", "tower.csv", f"tower radius against height above the base, for the tower shadow; {tower_table[1]}")
 
     for fname, tc, pname in polar_entries:
         section("[[polars]]")

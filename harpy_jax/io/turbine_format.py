@@ -6,9 +6,11 @@ A turbine folder holds
   meaning. Values are SI; angles are in the unit the key names (``tilt_deg``); the reader converts
   them to radians. Sections: ``[rotor]``, ``[nacelle]`` (masses, inertias and the thesis's §2.5
   tower-top and shaft springs), ``[drivetrain]``, ``[controller]``, ``[tables]`` (file names of the
-  planform and structure tables) and one ``[[polars]]`` entry per airfoil polar table.
+  planform and structure tables, and optionally of the tower table) and one ``[[polars]]`` entry
+  per airfoil polar table.
 - CSV tables whose first row names each column and its unit, ``name [unit]``: the planform, the
-  blade structure, and one polar per relative thickness.
+  blade structure, the tower radius (optional, for the tower shadow) and one polar per relative
+  thickness.
 
 ``turbines/README.md`` documents every field. Reading is in two steps, as the style guide asks:
 :func:`read_turbine` parses and checks the folder into NumPy (:class:`TurbineData`, SI and
@@ -113,8 +115,12 @@ SECTIONS: dict[str, dict[str, Field]] = {
     "tables": {
         "planform": Field("str", "-", "any", "planform CSV file, relative to the folder"),
         "structure": Field("str", "-", "any", "blade structure CSV file, relative to the folder"),
+        "tower": Field("str", "-", "any", "tower radius CSV file, relative to the folder (optional: for the tower shadow)"),
     },
 }
+
+# Keys a section may leave out.
+OPTIONAL: dict[str, tuple[str, ...]] = {"tables": ("tower",)}
 
 POLAR_ENTRY: dict[str, Field] = {
     "file": Field("str", "-", "any", "polar CSV file, relative to the folder"),
@@ -154,6 +160,11 @@ STRUCTURE_COLUMNS: tuple[tuple[str, str, str, float, str], ...] = (
     ("ga_y", "N", "positive", 1.0, "shear stiffness k_y·G·A along the principal y (flapwise) axis"),
 )
 
+TOWER_COLUMNS: tuple[tuple[str, str, str, float, str], ...] = (
+    ("height", "m", "nonnegative", 1.0, "height above the tower base (the ground) along the tower axis"),
+    ("radius", "m", "nonnegative", 1.0, "outer tower radius the wind sees (potential-flow tower shadow)"),
+)
+
 POLAR_COLUMNS: tuple[tuple[str, str, str, float, str], ...] = (
     ("alpha", "deg", "any", DEG, "angle of attack, −180…180, increasing"),
     ("cl", "-", "any", 1.0, "lift coefficient"),
@@ -182,6 +193,7 @@ class TurbineData:
         rotor, nacelle, drivetrain, controller: field name (without the ``_deg``/``_deg_s``
             suffix, converted to radians) -> value.
         planform, structure: column name -> 1-D array.
+        tower: column name -> 1-D array of the tower table, or None (no ``[tables] tower``).
         polars: ``alpha`` (aoa,), ``rel_thickness`` (set,), ``cl``/``cd``/``cm`` (set, aoa) on the
             common α grid, sets ordered by thickness; ``names`` the airfoil names in that order.
     """
@@ -196,6 +208,7 @@ class TurbineData:
     planform: dict[str, np.ndarray]
     structure: dict[str, np.ndarray]
     polars: dict = field(default_factory=dict)
+    tower: dict[str, np.ndarray] | None = None
 
 
 def _si_key(key: str) -> str:
@@ -361,8 +374,8 @@ def read_turbine(turbine: str | os.PathLike) -> TurbineData:
         table = doc.get(sec)
         if not isinstance(table, dict):
             raise InputError(sheet, f"[{sec}]", f"a [{sec}] section with the keys {', '.join(schema)}", "missing section")
-        _check_keys(sheet, sec, table, schema)
-        values[sec] = {_si_key(k): _check_value(sheet, f"{sec}.{k}", schema[k], table[k]) for k in schema}
+        _check_keys(sheet, sec, table, schema, optional=OPTIONAL.get(sec, ()))
+        values[sec] = {_si_key(k): _check_value(sheet, f"{sec}.{k}", schema[k], table[k]) for k in schema if k in table}
 
     rotor, ctrl = values["rotor"], values["controller"]
     if not rotor["tip_radius"] > rotor["hub_radius"]:
@@ -385,6 +398,12 @@ def read_turbine(turbine: str | os.PathLike) -> TurbineData:
                 f"stations up to the blade length tip_radius − hub_radius = {length:.6g} m (within 0.1 %)",
                 float(tab["span"][-1]),
             )
+
+    tower = None
+    if "tower" in tables:
+        tpath = folder / tables["tower"]
+        tower = read_table(tpath, TOWER_COLUMNS, "tables.tower")  # at least two rows
+        _check_increasing(tpath, "height [m]", tower["height"], "heights along the tower")
 
     entries = doc.get("polars")
     if not isinstance(entries, list) or not entries or not all(isinstance(e, dict) for e in entries):
@@ -417,7 +436,7 @@ def read_turbine(turbine: str | os.PathLike) -> TurbineData:
     return TurbineData(
         path=folder, name=name, description=description, rotor=rotor, nacelle=values["nacelle"],
         drivetrain=values["drivetrain"], controller=ctrl, planform=planform, structure=structure,
-        polars=polars,
+        polars=polars, tower=tower,
     )
 
 
@@ -431,7 +450,7 @@ def build_turbine(data: TurbineData):
     import jax.numpy as jnp
 
     from ..turbine import (
-        BladeStructure, ControllerData, Drivetrain, NacelleTower, Planform, Polars, Rotor, Turbine,
+        BladeStructure, ControllerData, Drivetrain, NacelleTower, Planform, Polars, Rotor, Tower, Turbine,
     )
 
     def arrays(d, names):
@@ -448,9 +467,10 @@ def build_turbine(data: TurbineData):
     nacelle = NacelleTower(**arrays(data.nacelle, list(SECTIONS["nacelle"])))
     drivetrain = Drivetrain(**arrays(data.drivetrain, list(SECTIONS["drivetrain"])))
     controller = ControllerData(**arrays(data.controller, [_si_key(k) for k in SECTIONS["controller"]]))
+    tower = None if data.tower is None else Tower(**arrays(data.tower, [c[0] for c in TOWER_COLUMNS]))
     return Turbine(
         name=data.name, rotor=rotor, planform=planform, polars=polars, structure=structure,
-        nacelle=nacelle, drivetrain=drivetrain, controller=controller,
+        nacelle=nacelle, drivetrain=drivetrain, controller=controller, tower=tower,
     )
 
 
@@ -553,6 +573,8 @@ def format_reference() -> str:
     out += ["### Top level", "", *field_rows(TOP_LEVEL), "", "`description` is optional.", ""]
     for sec, schema in SECTIONS.items():
         out += [f"### `[{sec}]`", "", *field_rows(schema), ""]
+        if sec in OPTIONAL:
+            out += [f"Optional: {', '.join(f'`{k}`' for k in OPTIONAL[sec])}.", ""]
     out += [
         "### `[[polars]]` (one entry per airfoil polar table)",
         "",
@@ -571,6 +593,7 @@ def format_reference() -> str:
     for title, columns, note in (
         ("Planform (`[tables] planform`)", PLANFORM_COLUMNS, "Stations strictly increasing from the root, the last at the blade length."),
         ("Blade structure (`[tables] structure`)", STRUCTURE_COLUMNS, "Stations strictly increasing from the root, the last at the blade length. Offsets are in the chord frame of the station (HAWC2's st convention)."),
+        ("Tower (`[tables] tower`, optional)", TOWER_COLUMNS, "At least two stations, heights strictly increasing; the radius is linear between them (see harpy_jax.wind.TowerShadow for beyond the ends). Without this table the turbine has no tower shadow (`[wind] tower_shadow = \"potential\"` is refused)."),
         ("Polar (`[[polars]] file`)", POLAR_COLUMNS, "Angles strictly increasing, first −180, last 180."),
     ):
         out += [f"### {title}", "", "| column | unit | check | meaning |", "|---|---|---|---|"]
@@ -584,8 +607,9 @@ def format_reference() -> str:
         "  OUT_DIR` from the HAWC2 model (`../shared/reference/DTU_10MW_RWT/hawc2_model`) and the thesis's",
         "  `WT_general_properties.xlsx` for what the htc does not hold (tower-top and shaft springs of",
         "  thesis §2.5, controller gains). Nacelle and hub masses and inertias are the htc's",
-        "  concentrated masses (the xlsx's differ by < 0.01 %). A test proves the converter still",
-        "  writes this folder byte for byte.",
+        "  concentrated masses (the xlsx's differ by < 0.01 %). The tower table is the htc's",
+        "  `tower_shadow_potential_2` radii (the converter falls back on half the tower's `aerodrag`",
+        "  diameters). A test proves the converter still writes this folder byte for byte.",
         "",
     ]
     return "\n".join(out)

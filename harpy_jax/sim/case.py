@@ -18,6 +18,8 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
     speed = 8.0                   # hub-height wind speed [m/s] (uniform, shear)
     yaw_deg = 0.0                 # wind direction relative to the rotor axis, about z0 [deg]
     shear_exponent = 0.0          # power-law shear α (thesis 5.1); 0 = uniform (any kind)
+    tower_shadow = "none"         # "none" | "potential": the tower's potential flow (harpy_jax.wind.TowerShadow;
+                                  #   needs the turbine's tower table)
     # kind = "step": times = [0.0, 50.0, 100.0], speeds = [8.0, 9.0, 10.0]
     #   (speeds[i] from times[i] on; speeds[0] before times[0])
     # kind = "ramp": start_speed = 8.0, end_speed = 20.0, start_time = 10.0, end_time = 110.0
@@ -79,7 +81,7 @@ _SECTIONS = {
     "": {"name", "turbine", "duration", "dt", "description", "wind", "operation", "geometry",
          "aero", "structure", "output", "control", "integrator", "newmark"},
     "wind": {"kind", "speed", "yaw", "yaw_deg", "shear_exponent", "times", "speeds", "start_speed",
-             "end_speed", "start_time", "end_time"},
+             "end_speed", "start_time", "end_time", "tower_shadow"},
     "control": {"controller", "constant_power", "tsr_opt", "cp_opt", "torque_frequency_hz", "torque_damping",
                 "pitch_frequency_hz", "pitch_damping", "pitch_kp", "pitch_ki", "filter_frequency_hz"},
     "operation": {"rotor_speed", "rotor_speed_rpm", "pitch", "pitch_deg"},
@@ -105,6 +107,8 @@ class Case:
             thesis's θ_yaw = −15° of case 1.3 yaws the *rotor*; the wind then comes from the right
             seen from the nacelle looking upwind, i.e. ``wind_yaw = +15°`` here, HAWC2's +15°.)
         shear_exponent: power-law shear exponent α (5.1); 0 gives a uniform wind.
+        tower_shadow: ``"none"`` or ``"potential"``: the wind with the tower's potential flow
+            added (:class:`harpy_jax.wind.TowerShadow`, the turbine's tower table).
         rotor_speed: Ω [rad/s], a number or a (times, values) pair.
         pitch: θ_p [rad], a number or a (times, values) pair.
         tilt, cone: geometry overrides [rad] (None: the turbine's own).
@@ -134,6 +138,7 @@ class Case:
     wind_speed: float = 8.0
     wind_yaw: float = 0.0
     shear_exponent: float = 0.0
+    tower_shadow: str = "none"
     rotor_speed: float | tuple = 0.673
     pitch: float | tuple = 0.0
     tilt: float | None = None
@@ -182,6 +187,7 @@ _DEG = math.pi / 180.0
 
 CONTROLLERS = ("none", "dtu_10mw")
 INTEGRATORS = ("rk4", "newmark")
+TOWER_SHADOWS = ("none", "potential")
 
 # Table 51 of the thesis: 8 m/s, Ω = 0.673 rad/s, pitch 0, dynamic inflow and stall on.
 THESIS_CASES: dict[str, dict] = {
@@ -310,6 +316,10 @@ def read_case(path: str | Path) -> Case:
         kw["wind_yaw"] = yaw
     if "shear_exponent" in wind:
         kw["shear_exponent"] = _number(path, "wind.shear_exponent", wind["shear_exponent"], nonneg=True)
+    if "tower_shadow" in wind:
+        if wind["tower_shadow"] not in TOWER_SHADOWS:
+            raise InputError(path, "wind.tower_shadow", f"one of {list(TOWER_SHADOWS)}", wind["tower_shadow"])
+        kw["tower_shadow"] = wind["tower_shadow"]
     op = data.get("operation", {})
     if "rotor_speed" in op and "rotor_speed_rpm" in op:
         raise InputError(path, "operation.rotor_speed", "either 'rotor_speed' [rad/s] or 'rotor_speed_rpm'")

@@ -27,7 +27,7 @@ import numpy as np
 from ..aero.polars import section_polars, with_lookup_tables
 from ..aero.unsteady_bem import UnsteadyBEM
 from ..turbine import Turbine
-from ..wind import PowerLawShear
+from ..wind import AbstractWind, PowerLawShear
 from .case import Case
 from .model import Operation, Schedule, ScheduledShear, SimModel, SimState, initial_state, step
 
@@ -130,9 +130,29 @@ def build(turbine: Turbine, case: Case, *, bem: UnsteadyBEM | None = None):
         series = Schedule(time=jnp.asarray(times, dtype), value=jnp.asarray(speeds, dtype), hold=bool(hold))
         wind = ScheduledShear(speed=series, ref_height=jnp.asarray(rotor.hub_height, dtype),
                               exponent=jnp.asarray(case.shear_exponent, dtype), yaw=yaw)
+    wind = with_tower_shadow(wind, turbine, case.tower_shadow)
     op = Operation(wind=wind, rotor_speed=_schedule(case.rotor_speed, dtype), pitch=_schedule(case.pitch, dtype),
                    control=controller_of(turbine, case))
     return model, op
+
+
+def with_tower_shadow(wind: AbstractWind, turbine: Turbine, kind: str = "potential") -> AbstractWind:
+    """``wind`` as ``kind`` asks: ``"none"`` returns it unchanged (the very same object, so the
+    program is bit-identical to one without the option), ``"potential"`` wraps it in a
+    :class:`~harpy_jax.wind.TowerShadow` with the turbine's tower table (an
+    :class:`~harpy_jax.InputError` when the turbine has none)."""
+    from .._errors import InputError
+    from ..wind import TowerShadow
+
+    if kind == "none":
+        return wind
+    if kind != "potential":
+        raise InputError("case", "wind.tower_shadow", "'none' or 'potential'", kind)
+    if turbine.tower is None:
+        raise InputError(f"turbine {turbine.name}", "tables.tower",
+                         "a tower table (height [m], radius [m]) in the turbine folder for the tower shadow",
+                         "no tower table")
+    return TowerShadow(wind=wind, height=turbine.tower.height, radius=turbine.tower.radius)
 
 
 def controller_of(turbine: Turbine, case: Case):

@@ -8,9 +8,10 @@ z = −h_t), x lateral, right-handed. Heights above ground are therefore ``-x0[.
 from .base import AbstractWind
 from .boxfile import BtsFile, WindBox, read_bts, read_hawc2_box, write_bts, write_hawc2_box
 from .turbulent import TurbulentWind, ti_scale
+from .tower_shadow import TowerShadow, potential_flow_disturbance
 from .uniform import PowerLawShear, UniformWind
 
 __all__ = [
-    "AbstractWind", "BtsFile", "PowerLawShear", "TurbulentWind", "UniformWind", "WindBox",
-    "read_bts", "read_hawc2_box", "ti_scale", "write_bts", "write_hawc2_box",
+    "AbstractWind", "BtsFile", "PowerLawShear", "TowerShadow", "TurbulentWind", "UniformWind", "WindBox",
+    "potential_flow_disturbance", "read_bts", "read_hawc2_box", "ti_scale", "write_bts", "write_hawc2_box",
 ]
