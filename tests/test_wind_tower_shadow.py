@@ -226,3 +226,16 @@ def test_rigid_run_shows_the_1p_dip_at_the_tower_passage(small):
     # and stall filters (a few per cent of the dip)
     top = np.abs(np.abs(ang) - 180) < 20
     assert np.max(np.abs(d[top])) < 0.03 * d[i]
+
+
+def test_harpy_run_has_the_tower_shadow_option():
+    import argparse
+
+    from harpy_jax.commands.run import add_arguments
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    assert p.parse_args(["--tower-shadow", "potential"]).tower_shadow == "potential"
+    assert p.parse_args([]).tower_shadow is None  # the case file's key stands
+    with pytest.raises(SystemExit):
+        p.parse_args(["--tower-shadow", "jet"])

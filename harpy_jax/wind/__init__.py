@@ -3,6 +3,9 @@
 Frame 0 is the thesis's inertial frame (chapter 2): origin at the tower base, y downwind along the
 un-yawed shaft (the rotor sits at −y from the tower top), z pointing *down* (the tower top is at
 z = −h_t), x lateral, right-handed. Heights above ground are therefore ``-x0[..., 2]``.
+
+:class:`TowerShadow` wraps any of them and adds the potential flow around the tower (its axis is
+frame 0's z axis).
 """
 
 from .base import AbstractWind
