@@ -294,3 +294,94 @@ def test_descend_rejects_bad_options():
         descend(p0, vg, 4, schedule="linear")
     with pytest.raises(hj.InputError, match="non-zero start"):
         descend({**p0, "pitch_kp": jnp.asarray(0.0)}, vg, 4, parametrisation="log")
+
+
+def test_pool_terms_equals_the_terms_of_the_cases_together(tiny):
+    """The training set's terms from each case's own (the table the variance-reduced loop keeps)
+    equal the terms of the cases simulated together, to rounding (reference: :func:`terms_of` on
+    the stacked channels — one pooled rainflow count, one smooth max over all samples); with only
+    some entries known, the terms of those cases, the energy (a sum) × n / known."""
+    from harpy_jax.tune.objective import TERMS, pool_terms, terms_of
+
+    tb, model = tiny
+    plant = Plant.make(model, appendix_d_controller(tb))
+    n, nt = 3, 400
+    cases = steady_cases(tb, [9.0, 11.0, 13.0], 0.9, 0.0, nt, spinup_steps=40)
+    rng = np.random.default_rng(7)
+    walk = lambda scale, off, *shape: off + scale * np.cumsum(rng.normal(size=(n, nt) + shape), axis=1)  # noqa: E731
+    outs = {"rotor_speed": walk(0.003, 0.95), "electrical_power": walk(2e4, 9e6),
+            "root_mx": walk(2e5, 3e7, 3) * np.array([1.0, 1.3, 0.7])[:, None, None],
+            "tower_top_y": walk(0.004, 0.5), "pitch": walk(0.002, 0.1)}
+    outs = {k: jnp.asarray(v) for k, v in outs.items()}
+    together = terms_of(outs, plant, cases)
+    one = [terms_of({k: v[i:i + 1] for k, v in outs.items()}, plant, cases) for i in range(n)]
+    table = {k: jnp.stack([o[k] for o in one]) for k in TERMS}
+    pooled = pool_terms(table, jnp.ones(n), plant)
+    assert set(pooled) == set(TERMS)
+    for k in TERMS:
+        assert float(pooled[k]) == pytest.approx(float(together[k]), rel=1e-11), k
+    # the pooled DEL is not the mean of the cases' (m = 10 weights the largest)
+    assert float(pooled["root_My_DEL_Nm"]) > float(jnp.mean(table["root_My_DEL_Nm"])) * 1.01
+    sub = terms_of({k: v[jnp.asarray([0, 2])] for k, v in outs.items()}, plant, cases)
+    part = pool_terms(table, jnp.asarray([1.0, 0.0, 1.0]), plant)
+    for k in TERMS:
+        assert float(part[k]) == pytest.approx(float(sub[k]) * (1.5 if k == "energy_J" else 1.0), rel=1e-11), k
+
+
+def _analytic_cases():
+    """The analytic problem as a finite sum for the variance-reduced loop: case i's statistic is
+    its own loss f_i, the objective their mean (pooled from the table with case i's fresh)."""
+    from harpy_jax.tune.optimize import _params_of
+
+    def f_i(p, i):
+        lp = jnp.log(jnp.stack([p[k] for k in _KEYS]) / jnp.asarray(_P0))
+        return jnp.sum((lp - jnp.asarray(_A)[i]) ** 2)
+
+    @jax.jit
+    def case_vg(x, ref, log_flag, i, table, mask, lam):
+        def pooled(x):
+            fi = f_i(_params_of(x, ref, log_flag), i)
+            m = mask.at[i].set(1.0)
+            return jnp.sum(m * table.at[i].set(fi)) / jnp.sum(m), fi
+
+        (v, fi), g = jax.value_and_grad(pooled, has_aux=True)(x)
+        return (v, {"stats": fi}), g
+
+    return case_vg
+
+
+def test_saga_reaches_the_finite_sum_optimum_where_sgd_stalls():
+    """Plain SGD on log p, one case per step, constant rate 0.1: each case's gradient pulls towards
+    its own target, so the iterates wander around the optimum (an AR(1) in y = log p: variance
+    ≈ 0.1²·4 σ²/(1 − 0.8²), σ the targets' spread) and J − J* stays ~1e-3 (1.2e-3 after 300
+    steps). SAGA and SAG at the same rate and steps (the loss is 2-smooth, 2-strongly convex; rate
+    0.1 < 1/(3L)) converge linearly to the full-batch optimum, the projected one where the bound
+    binds: J − J* < 1e-9 (measured ≤ 6e-17: rounding; 1e-12 after 100 steps). Reference: the
+    closed-form optimum (geometric mean of the targets, the third parameter at its bound)."""
+    from harpy_jax.tune.optimize import descend
+
+    p0, vg, value, opt, j_star = _analytic_problem()
+    case_vg = _analytic_cases()
+    kw = dict(iterations=300, batch=1, eval_every=300, parametrisation="log", optimizer="sgd",
+              learning_rates={"pitch": 0.1, "torque": 0.1})
+    sgd = descend(p0, vg, 4, value=value, **kw)
+    gap_sgd = sgd.evaluations[-1][1] - j_star
+    assert gap_sgd > 1e-4
+    for method in ("saga", "sag"):
+        r = descend(p0, vg, 4, value=value, variance_reduction=method, case_value_and_grad=case_vg,
+                    case_stats0=jnp.asarray(0.0), **kw)
+        assert r.n_simulations == 301 and r.n_monitor_simulations == 2 * 4
+        assert r.evaluations[-1][1] - j_star < 1e-9, method
+        assert float(r.params["pitch_kp"]) == pytest.approx(opt[0], rel=1e-6)
+        assert float(r.params["pitch_ki"]) == pytest.approx(opt[1], rel=1e-6)
+        assert float(r.params["torque_kp"]) == pytest.approx(5.0 * _P0[2], rel=1e-12)
+        # the table's value is the full objective once every entry is recent
+        assert r.history[-1]["objective"] == pytest.approx(j_star, abs=1e-8)
+    # with the rate 0 the first pass fills the table at x0: its mean is the full gradient there
+    still = descend(p0, vg, 4, value=value, iterations=4, variance_reduction="saga", case_value_and_grad=case_vg,
+                    case_stats0=jnp.asarray(0.0), parametrisation="log", optimizer="sgd",
+                    learning_rates={"pitch": 0.0, "torque": 0.0})
+    (_, _), g_full = vg(jax.tree_util.tree_map(jnp.zeros_like, p0), p0, jnp.asarray(True), None, None)
+    for name, k in zip(("['pitch_kp']", "['pitch_ki']", "['torque_kp']"), _KEYS):
+        assert still.history[3]["direction"][name] == pytest.approx(float(g_full[k]), rel=1e-12)
+    assert [len(set(sum((h["batch"] for h in still.history[:4]), [])))] == [4]  # the first pass: each case once

@@ -21,6 +21,7 @@ tower_fa_DEL_Nm        N m     1-Hz DEL (m = 4) of the tower-base fore-aft momen
                                tower-top spring, k_ty · u_ty · H (u_ty the fore-aft, downwind
                                tower-top displacement; the structure's tower is a spring)
 speed_penalty          -       mean ((Ω − Ω_r)/Ω_r)² (Ω_r the controller's rated speed)
+mean_rotor_speed_rpm   rpm     mean of Ω
 speed_std_rpm          rpm     standard deviation of Ω
 overshoot              -       smooth max of (Ω − Ω_r)/Ω_r (log-sum-exp, sharpness 200)
 max_rotor_speed_rpm    rpm     smooth max of Ω (the same)
@@ -38,6 +39,13 @@ gather ranges in JAX, so the DEL's derivative is the one with the cycle identifi
 before weighting) and constraints ``term ≥ bound`` or ``term ≤ bound``, enforced by a quadratic
 penalty or an augmented Lagrangian (:meth:`ObjectiveSpec.update_multipliers` after each
 iteration).
+
+:func:`pool_terms` gives the terms of a set of cases from each case's own terms (all cases have the
+same length and spin-up): sums and means as such, the pooled DELs as the power mean
+(mean_i DEL_iᵐ)^(1/m) (the cycles are counted per case), the smooth maxima as the log-mean-exp of
+the cases' smooth maxima, the standard deviation from the cases' means and deviations. It is
+exact, and it is what the variance-reduced tuning loop (:mod:`~harpy_jax.tune.optimize`) keeps a
+table of: the objective of the training set is a function of the per-case terms.
 """
 
 from __future__ import annotations
@@ -60,9 +68,13 @@ from .plant import Plant, realise
 # terms that are sums over the cases (the others are means, pooled DELs or maxima): a minibatch
 # standing for more cases scales them up (``make_objective``'s ``extent``)
 EXTENSIVE = ("energy_J",)
-TERMS = ("energy_J", "mean_power_W", "root_My_DEL_Nm", "tower_fa_DEL_Nm", "speed_penalty", "speed_std_rpm",
-         "overshoot", "max_rotor_speed_rpm", "peak_rotor_speed_rpm", "max_pitch_rate_deg_s", "max_tower_top_m")
+TERMS = ("energy_J", "mean_power_W", "root_My_DEL_Nm", "tower_fa_DEL_Nm", "speed_penalty", "mean_rotor_speed_rpm",
+         "speed_std_rpm", "overshoot", "max_rotor_speed_rpm", "peak_rotor_speed_rpm", "max_pitch_rate_deg_s", "max_tower_top_m")
 RPM = 30.0 / math.pi
+# the DELs' Wöhler exponents and the smooth maxima's sharpness (max_rotor_speed_rpm's: 200 per
+# rated speed in rpm, set in terms_of); pool_terms uses the same
+DEL_EXPONENTS = {"root_My_DEL_Nm": 10.0, "tower_fa_DEL_Nm": 4.0}
+SHARPNESS = {"overshoot": 200.0, "max_pitch_rate_deg_s": 2.0, "max_tower_top_m": 200.0}
 
 
 class Cases(eqx.Module):
@@ -98,8 +110,8 @@ class Cases(eqx.Module):
         return int(self.rotor_speed.shape[0])
 
     def take(self, idx) -> "Cases":
-        """The cases at ``idx`` (host ints)."""
-        idx = np.asarray(idx)
+        """The cases at ``idx`` (host ints, or a (b,) integer JAX array inside a traced function)."""
+        idx = idx if isinstance(idx, jax.Array) else np.asarray(idx)  # host ints, or a traced index array
         arrays, rest = eqx.partition(self, eqx.is_array)
         return eqx.combine(jax.tree_util.tree_map(lambda x: x[idx], arrays), rest)
 
@@ -173,6 +185,12 @@ def smooth_max(x, sharpness):
     return top + jnp.log(jnp.mean(jnp.exp(sharpness * (x - top)))) / sharpness
 
 
+def _rated_speed(plant: Plant):
+    if plant.controller is not None:
+        return plant.controller.rated_rotor_speed
+    return plant.model.turbine.controller.rated_rotor_speed
+
+
 def terms_of(outs: dict, plant: Plant, cases: Cases) -> dict:
     """The objective's terms (:data:`TERMS`) from the reduced channels (module docstring)."""
     dt = plant.model.dt
@@ -185,10 +203,7 @@ def terms_of(outs: dict, plant: Plant, cases: Cases) -> dict:
     uty = outs["tower_top_y"][:, sl]
     tb = plant.model.turbine
     m_tower = tb.nacelle.k_ty * uty * tb.rotor.tower_height
-    if plant.controller is not None:
-        om_r = plant.controller.rated_rotor_speed
-    else:
-        om_r = tb.controller.rated_rotor_speed
+    om_r = _rated_speed(plant)
     rel = (om - om_r) / om_r
     # pitch rate from the applied pitch (held over each step): Δθ / dt
     rate = jnp.diff(outs["pitch"], axis=1)[:, max(cases.spinup_steps - 1, 0):] / dt * (180.0 / math.pi)
@@ -196,16 +211,58 @@ def terms_of(outs: dict, plant: Plant, cases: Cases) -> dict:
     return {
         "energy_J": jnp.sum(p_el) * dt,
         "mean_power_W": jnp.mean(p_el),
-        "root_My_DEL_Nm": del_1hz_pooled(my, 10.0, dt),
-        "tower_fa_DEL_Nm": del_1hz_pooled(m_tower, 4.0, dt),
+        "root_My_DEL_Nm": del_1hz_pooled(my, DEL_EXPONENTS["root_My_DEL_Nm"], dt),
+        "tower_fa_DEL_Nm": del_1hz_pooled(m_tower, DEL_EXPONENTS["tower_fa_DEL_Nm"], dt),
         "speed_penalty": jnp.mean(rel**2),
+        "mean_rotor_speed_rpm": mean_om * RPM,
         "speed_std_rpm": jnp.sqrt(jnp.mean((om - mean_om) ** 2)) * RPM,
-        "overshoot": smooth_max(rel, 200.0),
+        "overshoot": smooth_max(rel, SHARPNESS["overshoot"]),
         "max_rotor_speed_rpm": smooth_max(om * RPM, 200.0 / (om_r * RPM)),
         "peak_rotor_speed_rpm": jnp.max(om) * RPM,
-        "max_pitch_rate_deg_s": smooth_max(jnp.sqrt(rate**2 + 1e-12), 2.0),
-        "max_tower_top_m": smooth_max(jnp.sqrt(uty**2 + 1e-12), 200.0),
+        "max_pitch_rate_deg_s": smooth_max(jnp.sqrt(rate**2 + 1e-12), SHARPNESS["max_pitch_rate_deg_s"]),
+        "max_tower_top_m": smooth_max(jnp.sqrt(uty**2 + 1e-12), SHARPNESS["max_tower_top_m"]),
     }
+
+
+def _weighted_smooth_max(x, w, sharpness):
+    """(1/k) log Σ wᵢ exp(k xᵢ) (Σ w = 1): the smooth max of pooled samples from the cases' own."""
+    top = jax.lax.stop_gradient(jnp.max(jnp.where(w > 0, x, -jnp.inf)))
+    return top + jnp.log(jnp.sum(w * jnp.exp(sharpness * jnp.where(w > 0, x - top, 0.0)))) / sharpness
+
+
+def pool_terms(per_case: dict, mask, plant: Plant) -> dict:
+    """The terms of a set of n cases from every case's own terms (module docstring).
+
+    ``per_case``: term → (n,) values, each from :func:`terms_of` on one case (equal lengths and
+    spin-up); ``mask`` (n,): 1 where the entry is known, 0 where not — the known cases stand for
+    all n (means over them; the :data:`EXTENSIVE` sums × n / known). With every entry known the
+    result equals the terms of the n cases simulated together (to rounding).
+    """
+    mask = jnp.asarray(mask)
+    n = mask.shape[0]
+    w = mask / jnp.sum(mask)
+    known = mask > 0
+    mean = lambda x: jnp.sum(w * jnp.where(known, x, 0.0))  # noqa: E731
+    out = {}
+    for k in EXTENSIVE:
+        out[k] = n * mean(per_case[k])
+    out["mean_power_W"] = mean(per_case["mean_power_W"])
+    out["speed_penalty"] = mean(per_case["speed_penalty"])
+    for k, m in DEL_EXPONENTS.items():
+        d = per_case[k]
+        top = jax.lax.stop_gradient(jnp.max(jnp.where(known, jnp.abs(d), 0.0)))
+        top = jnp.where(top > 0, top, 1.0)
+        out[k] = top * mean((d / top) ** m) ** (1.0 / m)
+    om = mean(per_case["mean_rotor_speed_rpm"])
+    out["mean_rotor_speed_rpm"] = om
+    dev = jnp.where(known, per_case["mean_rotor_speed_rpm"] - om, 0.0)
+    out["speed_std_rpm"] = jnp.sqrt(jnp.maximum(mean(per_case["speed_std_rpm"] ** 2 + dev**2), 1e-300))
+    for k, s in SHARPNESS.items():
+        out[k] = _weighted_smooth_max(per_case[k], w, s)
+    out["max_rotor_speed_rpm"] = _weighted_smooth_max(per_case["max_rotor_speed_rpm"], w,
+                                                      200.0 / (_rated_speed(plant) * RPM))
+    out["peak_rotor_speed_rpm"] = jnp.max(jnp.where(known, per_case["peak_rotor_speed_rpm"], -jnp.inf))
+    return {k: out[k] for k in TERMS}
 
 
 def evaluate_terms(plant: Plant, cases: Cases) -> dict:

@@ -24,6 +24,23 @@ its simulations are counted apart (:attr:`TuneResult.n_monitor_simulations`), no
 on the training set applies to the batch. The result holds the best iterate by the full training objective
 (the full batch's own value, or the monitor; without a monitor the last iterate), and the held-out
 terms of the start and of that iterate.
+
+**Variance reduction** over the finite training set (``variance_reduction``): the objective of
+the training set is a function of the per-case terms (:func:`~harpy_jax.tune.objective.pool_terms`:
+energy a sum, DELs power means, ...). The loop keeps a table of every case's terms and of its last
+*contribution* to the gradient; each iteration simulates one case i (value-and-gradient, one
+simulation) and differentiates the full objective pooled from the table with case i's terms fresh:
+its value is an estimate of the training objective (the stale entries at older iterates), its
+gradient c_i case i's contribution (through case i alone; the others' terms held). With
+h_i = n c_i: "sag" (Schmidt, Le Roux & Bach 2013) steps along mean_j h_j after replacing entry i;
+"saga" (Defazio, Bach & Lacoste-Julien 2014) along h_i,new − h_i,old + mean_j h_j,old (unbiased
+over i). The first pass visits every case once in a random order (those n simulations count) and
+steps along the mean over the cases known so far (both methods; a contribution computed with k
+cases known is scaled by k). The direction goes to the optimiser (``optimizer``: "adam" or
+"sgd", per label as above); the energy constraint's penalty is that of the pooled energy, the
+training set's. ``average`` > 0 keeps an exponential moving average of the iterates (decay
+``average``, bias-corrected as optax's ``ema``); the monitor and the result are then the averaged
+iterate's.
 """
 
 from __future__ import annotations
@@ -40,7 +57,7 @@ import numpy as np
 import optax
 
 from .._errors import InputError
-from .objective import Cases, ObjectiveSpec, evaluate_terms, make_objective
+from .objective import TERMS, Cases, ObjectiveSpec, evaluate_terms, make_objective, pool_terms
 from .plant import Plant, filter_spec
 
 
@@ -112,14 +129,29 @@ def _loss_fn(x, ref_tree, log_p, spec, static, cases, lam, extent=1.0):
     return make_objective(spec.obj)(_params_of(x, ref_tree, log_p), static, cases, lam, extent)
 
 
+def _case_loss_fn(x, ref_tree, log_p, spec, static, cases, i, table, mask, lam):
+    """The objective of all ``cases`` from the per-case terms ``table`` with case ``i``'s simulated
+    afresh (:func:`~harpy_jax.tune.objective.pool_terms`; one simulation): its gradient is case
+    i's contribution to the full gradient at the table's statistics."""
+    plant = eqx.combine(_params_of(x, ref_tree, log_p), static)
+    t_i = evaluate_terms(plant, cases.take(jnp.reshape(i, (1,))))
+    tab = {k: table[k].at[i].set(t_i[k]) for k in TERMS}
+    pooled = pool_terms(tab, mask.at[i].set(1.0), plant)
+    val, parts = spec.obj.combine(pooled, lam)
+    return val, {"terms": pooled, "parts": parts, "stats": t_i}
+
+
 # module-level, so that repeated :func:`tune` calls on the same plant, spec and batch size (with
 # other rates, schedules or parametrisation) reuse the compiled simulation
 _loss = eqx.filter_jit(_loss_fn)
 _value_and_grad = eqx.filter_jit(jax.value_and_grad(_loss_fn, has_aux=True))
+_case_value_and_grad = eqx.filter_jit(jax.value_and_grad(_case_loss_fn, has_aux=True))
 
 
 PARAMETRISATIONS = ("relative", "log")
 SCHEDULES = ("constant", "cosine", "exponential")
+VARIANCE_REDUCTIONS = (None, "sag", "saga")
+OPTIMIZERS = ("adam", "sgd")
 
 
 def _rate(lr: float, schedule: str, iterations: int, final_lr: float):
@@ -132,20 +164,35 @@ def _rate(lr: float, schedule: str, iterations: int, final_lr: float):
     return optax.exponential_decay(lr, transition_steps=steps, decay_rate=final_lr)
 
 
+def _sum_rows(table, rows):
+    """Σ over the table's leading axis of ``rows`` (n,) × each entry."""
+    return jax.tree_util.tree_map(lambda t: jnp.tensordot(jnp.asarray(rows, t.dtype), t, axes=1), table)
+
+
 def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: int = 10, batch: int | None = None,
             learning_rates: dict | None = None, bounds: dict | None = None, label_fn=default_label, seed: int = 0,
             eval_every: int = 0, parametrisation: str = "relative", schedule: str = "constant",
             final_lr: float = 0.1, multipliers=None, update_multipliers=None, log: str | Path | None = None,
-            callback=None, error_path: str = "tune") -> TuneResult:
+            callback=None, error_path: str = "tune", variance_reduction: str | None = None,
+            case_value_and_grad=None, case_stats0=None, average: float = 0.0,
+            optimizer: str = "adam") -> TuneResult:
     """The optax loop of :func:`tune` on any objective of a parameter pytree ``params0``
-    (module docstring: parametrisation, labels, rates, schedules, bounds, minibatch, monitor).
+    (module docstring: parametrisation, labels, rates, schedules, bounds, minibatch, monitor,
+    variance reduction, averaging).
 
     ``value_and_grad(x, ref, log_flag, idx, lam) -> ((value, aux), grad)`` with respect to the
     optimised variable ``x``: the parameters are ``_params_of(x, ref, log_flag)``, ``idx`` the
     (sorted, host) indices of the batch's cases or None for all ``n_cases``, ``lam`` the
     multipliers; ``aux`` may hold "terms" and "parts" (logged; ``update_multipliers(lam, terms)``
     after each step). ``value(x, ref, log_flag, lam) -> (value, aux)`` on all cases is the monitor
-    (minibatch only). The result's ``plant`` is None.
+    (minibatch or variance reduction only). The result's ``plant`` is None.
+
+    With ``variance_reduction`` ("sag" or "saga"; ``batch`` is then 1) the loop calls
+    ``case_value_and_grad(x, ref, log_flag, i, table, mask, lam) -> ((value, aux), grad)`` instead:
+    ``i`` the case (a JAX integer), ``table`` the per-case statistics (``case_stats0``'s pytree with
+    a leading axis of ``n_cases``; entry i stale), ``mask`` (n,) 1 for the known entries; ``value``
+    the objective of all cases from the table with case i's fresh statistics ``aux["stats"]``,
+    ``grad`` its gradient through case i alone (case i's contribution to the full gradient).
     """
     if parametrisation not in PARAMETRISATIONS:
         raise InputError(error_path, "parametrisation", f"one of {PARAMETRISATIONS}", parametrisation)
@@ -153,6 +200,14 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
         raise InputError(error_path, "schedule", f"one of {SCHEDULES}", schedule)
     if not 0.0 < final_lr <= 1.0:
         raise InputError(error_path, "final_lr", "a fraction of the rate in (0, 1]", final_lr)
+    if variance_reduction not in VARIANCE_REDUCTIONS:
+        raise InputError(error_path, "variance_reduction", f"one of {VARIANCE_REDUCTIONS}", variance_reduction)
+    if variance_reduction and (case_value_and_grad is None or case_stats0 is None):
+        raise InputError(error_path, "variance_reduction", "case_value_and_grad and case_stats0 with it", None)
+    if not 0.0 <= average < 1.0:
+        raise InputError(error_path, "average", "an EMA decay in [0, 1) (0: no averaging)", average)
+    if optimizer not in OPTIMIZERS:
+        raise InputError(error_path, "optimizer", f"one of {OPTIMIZERS}", optimizer)
     leaves0, treedef = jax.tree_util.tree_flatten(params0)
     names = _leaf_names(params0)
     labels = [label_fn(n) for n in names]
@@ -170,7 +225,8 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
             raise InputError(error_path, f"label {lb}", "a learning rate and bounds for every label", lb)
     x0 = [jnp.zeros_like(x) if log_p else x / r for x, r in zip(leaves0, ref)]
     label_tree = jax.tree_util.tree_unflatten(treedef, labels)
-    tx = optax.partition({lb: optax.adam(_rate(learning_rates[lb], schedule, iterations, final_lr))
+    opt = optax.adam if optimizer == "adam" else optax.sgd
+    tx = optax.partition({lb: opt(_rate(learning_rates[lb], schedule, iterations, final_lr))
                           for lb in set(labels)}, label_tree)
     x = jax.tree_util.tree_unflatten(treedef, x0)
     opt_state = tx.init(x)
@@ -179,33 +235,50 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
     hi = jax.tree_util.tree_unflatten(treedef, [to_x(bounds[lb][1]) for lb in labels])
     ref_tree = jax.tree_util.tree_unflatten(treedef, ref)
     log_flag = jnp.asarray(log_p)
-    batch = n_cases if batch is None else min(batch, n_cases)
+    vr = variance_reduction
+    batch = 1 if vr else (n_cases if batch is None else min(batch, n_cases))
     rng = np.random.default_rng(seed)
+    if vr:
+        n = n_cases
+        # h_j = n_known(when stored) · case j's contribution: a per-case gradient on the scale of the
+        # full gradient (contributions computed while only k cases were known are k/n of theirs)
+        h_table = jax.tree_util.tree_map(lambda v: jnp.zeros((n,) + v.shape, v.dtype), x)
+        s_table = jax.tree_util.tree_map(lambda v: jnp.zeros((n,) + jnp.shape(v), jnp.result_type(float)), case_stats0)
+        mask = np.zeros(n)
+        first_pass = [int(i) for i in rng.permutation(n)]
     lam = multipliers
     res = TuneResult(plant=None, params=params0)
     best = (np.inf, x)
+    x_avg, n_avg = x, 0
     logf = open(log, "w") if log else None
 
     try:
         for it in range(iterations + 1):
-            idx = np.sort(rng.choice(n_cases, size=batch, replace=False)) if batch < n_cases else None
+            x_eval = x if not average else x_avg
             t0 = time.perf_counter()
-            (val, aux), g = value_and_grad(x, ref_tree, log_flag, idx, lam)
+            if vr:
+                i = first_pass[it] if it < n else int(rng.integers(n))
+                idx = np.asarray([i])
+                (val, aux), g = case_value_and_grad(x, ref_tree, log_flag, jnp.asarray(i), s_table,
+                                                    jnp.asarray(mask), lam)
+            else:
+                idx = np.sort(rng.choice(n_cases, size=batch, replace=False)) if batch < n_cases else None
+                (val, aux), g = value_and_grad(x, ref_tree, log_flag, idx, lam)
             jax.block_until_ready(g)
             res.n_simulations += batch
             wall = time.perf_counter() - t0
             full = None
-            if idx is None:
+            if idx is None and not average:
                 full = float(val)
             elif value is not None and eval_every and (it % eval_every == 0 or it == iterations):
-                full = float(value(x, ref_tree, log_flag, lam)[0])
+                full = float(value(x_eval, ref_tree, log_flag, lam)[0])
                 res.n_monitor_simulations += n_cases
             if full is not None:
                 res.evaluations.append((it, full))
                 if full < best[0]:
-                    best = (full, x)
+                    best = (full, x_eval)
             elif value is None or not eval_every:
-                best = (np.inf, x)  # no monitor: the last iterate
+                best = (np.inf, x_eval)  # no monitor: the last iterate (or average)
             gl = jax.tree_util.tree_leaves(g)
             entry = {
                 "iteration": it, "objective": float(val), "full_objective": full,
@@ -217,6 +290,25 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
                 "terms": to_host(aux.get("terms", {})), "parts": to_host(aux.get("parts", {})),
                 "multipliers": None if lam is None else np.asarray(lam).tolist(),
             }
+            if average:
+                entry["average"] = {n: float(jnp.exp(v) if log_p else v)
+                                    for n, v in zip(names, jax.tree_util.tree_leaves(x_avg))}
+            if not all(np.all(np.isfinite(np.asarray(v))) for v in gl):
+                raise FloatingPointError(f"tune: non-finite gradient at iteration {it}: {entry['grad']}")
+            if vr:
+                # the table: case i's statistics and its contribution; the direction (module docstring)
+                seen_before = mask[i] > 0
+                mask[i] = 1.0
+                k = mask.sum()
+                h_new = jax.tree_util.tree_map(lambda v: k * v, g)
+                s_table = jax.tree_util.tree_map(lambda t, v: t.at[i].set(v), s_table, aux["stats"])
+                if vr == "saga" and seen_before and k == n:
+                    mean_old = _sum_rows(h_table, np.full(n, 1.0 / n))
+                    g = jax.tree_util.tree_map(lambda hn, t, m: hn - t[i] + m, h_new, h_table, mean_old)
+                h_table = jax.tree_util.tree_map(lambda t, v: t.at[i].set(v), h_table, h_new)
+                if not (vr == "saga" and seen_before and k == n):
+                    g = _sum_rows(h_table, mask / k)  # SAG (and SAGA's first pass): the table's mean
+                entry["direction"] = {n_: float(v) for n_, v in zip(names, jax.tree_util.tree_leaves(g))}
             res.history.append(entry)
             if logf:
                 logf.write(json.dumps(entry) + "\n")
@@ -225,11 +317,15 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
                 callback(entry)
             if it == iterations:
                 break
-            if not all(np.all(np.isfinite(np.asarray(v))) for v in gl):
-                raise FloatingPointError(f"tune: non-finite gradient at iteration {it}: {entry['grad']}")
             updates, opt_state = tx.update(g, opt_state, x)
             x = optax.apply_updates(x, updates)
             x = jax.tree_util.tree_map(lambda v, a, b: jnp.clip(v, a, b), x, lo, hi)
+            if average:
+                # EMA of the iterates with optax's bias correction: the mean of the iterates so far
+                # weighted by average^(age); the projected iterates' average stays within the bounds
+                n_avg += 1
+                c = (1.0 - average) / (1.0 - average**n_avg)
+                x_avg = jax.tree_util.tree_map(lambda a, v: a + c * (v - a), x_avg, x)
             if update_multipliers is not None:
                 lam = update_multipliers(lam, aux["terms"])
     finally:
@@ -243,10 +339,14 @@ def tune(plant: Plant, where, spec: ObjectiveSpec, train: Cases, *, heldout: Cas
          iterations: int = 10, batch: int | None = None, learning_rates: dict | None = None,
          bounds: dict | None = None, label_fn=default_label, seed: int = 0, eval_every: int = 0,
          parametrisation: str = "relative", schedule: str = "constant", final_lr: float = 0.1,
-         log: str | Path | None = None, callback=None) -> TuneResult:
+         log: str | Path | None = None, callback=None, variance_reduction: str | None = None,
+         average: float = 0.0, optimizer: str = "adam") -> TuneResult:
     """Tune the leaves ``where(plant)`` picks (module docstring; the loop is :func:`descend`).
-    ``learning_rates`` and ``bounds`` map labels to adam's rate and to relative (lo, hi); defaults
-    0.05 and (0.2, 5); ``final_lr``: the decayed schedules' last rate over the first."""
+    ``learning_rates`` and ``bounds`` map labels to the optimiser's rate and to relative (lo, hi);
+    defaults 0.05 and (0.2, 5); ``final_lr``: the decayed schedules' last rate over the first;
+    ``variance_reduction``: None, "sag" or "saga" (one case per iteration, a table of the per-case
+    terms and contributions); ``average``: EMA decay of the iterates (0: none); ``optimizer``:
+    "adam" or "sgd"."""
     params0, static = eqx.partition(plant, filter_spec(plant, where))
     key = _ByIdentity(spec)
 
@@ -260,7 +360,12 @@ def tune(plant: Plant, where, spec: ObjectiveSpec, train: Cases, *, heldout: Cas
     def value(x, ref, log_flag, lam):
         return _loss(x, ref, log_flag, key, static, train, lam)
 
+    def case_vg(x, ref, log_flag, i, table, mask, lam):
+        return _case_value_and_grad(x, ref, log_flag, key, static, train, i, table, mask, lam)
+
     res = descend(params0, vg, train.n_cases, value=value, iterations=iterations, batch=batch,
+                  variance_reduction=variance_reduction, case_value_and_grad=case_vg,
+                  case_stats0={k: 0.0 for k in TERMS}, average=average, optimizer=optimizer,
                   learning_rates=learning_rates, bounds=bounds, label_fn=label_fn, seed=seed, eval_every=eval_every,
                   parametrisation=parametrisation, schedule=schedule, final_lr=final_lr,
                   multipliers=spec.initial_multipliers(), update_multipliers=spec.update_multipliers, log=log,
