@@ -2,8 +2,8 @@
 
     python experiments/005_tune_pitch_controller.py [--json FILE] [--plot PNG] [--duration 60]
         [--iters 60] [--batch 1] [--lr 0.2] [--param log] [--schedule cosine] [--final-lr 0.1]
-        [--eval-every 2] [--nm-step 0 0.3] [--nm-budget 168] [--sections 9] [--rigid] [--train 8]
-        [--heldout 8]
+        [--eval-every 2] [--vr none|sag|saga] [--average 0] [--optimizer adam|sgd] [--nm-step 0 0.3]
+        [--nm-budget 168] [--nm-cache FILE] [--sections 9] [--rigid] [--train 8] [--heldout 8]
 
 The DTU 10 MW in turbulent wind (Mann boxes, IEC class B, I_ref = 0.14, shear 0.2) at mean wind
 speeds 14, 16 and 18 m/s (seed i at speeds[i mod 3]), ``--train`` training seeds and ``--heldout``
@@ -27,7 +27,11 @@ set's), ``--iters`` iterations. The deterministic objective on all training seed
 (values only, every ``--eval-every`` iterations): it decides when the method reached the
 Nelder–Mead best and which iterate is the result, but the method does not use it, and its
 simulations are counted apart (``*_with_monitor``). With ``--batch 0`` (all seeds) the method's
-own value is the full objective and there is no monitor.
+own value is the full objective and there is no monitor. ``--vr saga`` / ``sag``: variance
+reduction over the training seeds (:mod:`harpy_jax.tune.optimize`: a table of every seed's terms
+and gradient contribution, one seed simulated per iteration, the first pass over the seeds
+counted; the direction SAGA's or SAG's, fed to ``--optimizer``); ``--average``: an EMA of the
+iterates (decay), the monitor and the result then the average's.
 
 Gradient-free: Nelder–Mead (scipy) on the same relative parameters and the full training
 objective (deterministic), ``--nm-budget`` simulations or the gradient method's total if that is
@@ -35,6 +39,9 @@ more (the default 168 is the budget of the earlier full-batch run, 2.8 × the gr
 more than the issue's "same number", which makes the target harder, not easier), one run
 per ``--nm-step`` (initial simplex x₀ + step eᵢ; 0: scipy's default 5 %), the best of them the
 target. One simulation = one seed run (a value-and-gradient on b seeds counts b).
+``--nm-cache FILE`` reuses the Nelder–Mead runs of an earlier call when every setting they
+depend on (durations, sections, boxes, seeds, budget, steps) and the baseline's training terms
+(a fingerprint of the simulator) are equal; the JSON's ``config.nm_cached`` says whether it did.
 ``gradient_to_match``: the method's simulations up to and including the first monitored iterate
 whose full training objective is ≤ the Nelder–Mead best (an upper bound: iterates between
 monitors are not seen). Reported on the held-out seeds, term by term, for the baseline, the best
@@ -121,6 +128,13 @@ def main(argv=None):
     ap.add_argument("--nm-step", type=float, nargs="+", default=[0.0, 0.3],
                     help="Nelder-Mead initial simplex steps (relative, x0 + step e_i; 0: scipy's 5 %%); "
                          "several: one run each, the best of them is the target")
+    ap.add_argument("--vr", choices=("none", "sag", "saga"), default="none",
+                    help="variance reduction over the training seeds (tune.tune's variance_reduction)")
+    ap.add_argument("--average", type=float, default=0.0, help="EMA decay of the iterates (0: none)")
+    ap.add_argument("--optimizer", choices=("adam", "sgd"), default="adam")
+    ap.add_argument("--nm-cache", default=None,
+                    help="JSON file of Nelder-Mead runs: reused when every setting they depend on and the "
+                         "baseline's training terms are the same, written otherwise")
     ap.add_argument("--plot", default=None, help="convergence plot (PNG)")
     ap.add_argument("--log", default=None, help="JSON-lines log of the gradient method")
     args = ap.parse_args(argv)
@@ -158,7 +172,9 @@ def main(argv=None):
     res = tune(plant, where, spec, train, iterations=args.iters, batch=batch,
                learning_rates={"pitch": args.lr, "torque": args.lr}, bounds={"pitch": (0.2, 5.0), "torque": (0.2, 5.0)},
                parametrisation=args.param, schedule=args.schedule, final_lr=args.final_lr,
-               eval_every=args.eval_every, log=args.log, callback=show)
+               eval_every=args.eval_every, log=args.log, callback=show,
+               variance_reduction=None if args.vr == "none" else args.vr, average=args.average,
+               optimizer=args.optimizer)
     grad_wall = time.perf_counter() - t0
     # (method simulations, method + monitor simulations, full training objective) at the iterates
     # whose full objective is known (every one with the full batch, the monitored ones otherwise)
@@ -195,8 +211,23 @@ def main(argv=None):
         return {"step": step, "history": hist, "best": best, "message": str(r.message)}
 
     t0 = time.perf_counter()
-    nm_runs = [nelder_mead(st) for st in args.nm_step]
-    nm_wall = time.perf_counter() - t0
+    # what the Nelder-Mead runs depend on; the baseline's training terms fingerprint the simulator
+    nm_key = {"duration": args.duration, "spinup": args.spinup, "dt": args.dt, "sections": args.sections,
+              "ny": args.ny, "rigid": args.rigid, "train": args.train, "budget_evals": budget_evals,
+              "steps": args.nm_step, "baseline_train": base_train}
+    cached = None
+    if args.nm_cache and Path(args.nm_cache).is_file():
+        c = json.loads(Path(args.nm_cache).read_text())
+        cached = c["runs"] if c.get("key") == json.loads(json.dumps(nm_key)) else None
+    if cached is not None:
+        nm_runs = [{**r, "best": tuple(r["best"]), "history": [tuple(h) for h in r["history"]]} for r in cached]
+        nm_wall = c["wall_s"]
+        print(f"Nelder-Mead: {len(nm_runs)} runs reused from {args.nm_cache} (same settings and baseline)", flush=True)
+    else:
+        nm_runs = [nelder_mead(st) for st in args.nm_step]
+        nm_wall = time.perf_counter() - t0
+        if args.nm_cache:
+            Path(args.nm_cache).write_text(json.dumps({"key": nm_key, "runs": nm_runs, "wall_s": nm_wall}))
     nm_run = min(nm_runs, key=lambda r: r["best"][1])  # the strongest gradient-free result is the target
     best_nm = nm_run["best"]
     nm_best_x = np.clip(np.asarray(best_nm[2]), 0.2, 5.0)
@@ -266,7 +297,9 @@ def main(argv=None):
         "spinup_s": args.spinup, "dt": args.dt, "sections": args.sections, "flexible": not args.rigid,
         "box_points": [args.ny, args.ny], "iterations": args.iters, "batch": batch, "lr": args.lr,
         "parametrisation": args.param, "schedule": args.schedule, "final_lr": args.final_lr,
-        "eval_every": args.eval_every, "nm_initial_steps": args.nm_step, "nm_target_step": nm_run["step"],
+        "eval_every": args.eval_every, "variance_reduction": args.vr, "average": args.average,
+        "optimizer": args.optimizer, "nm_initial_steps": args.nm_step, "nm_target_step": nm_run["step"],
+        "nm_cached": cached is not None,
         "tuned": list(NAMES),
         "objective": "DEL_My/base + DEL_tower/base + speed_penalty/base, energy >= 0.995 base (penalty rho 1e4)",
         "grad_wall_s": grad_wall, "nm_wall_s": nm_wall, "total_wall_s": time.perf_counter() - t_start,
@@ -283,7 +316,8 @@ def main(argv=None):
 
         fig, ax = plt.subplots(figsize=(6.5, 4))
         ax.plot([p[0] for p in traj], [p[2] for p in traj], "o-", ms=3,
-                label=f"gradient (adam, {args.param}, batch {batch})")
+                label=f"gradient ({args.optimizer}, {args.param}, "
+                      + (f"batch {batch})" if args.vr == "none" else f"{args.vr.upper()})"))
         if monitor_total:
             ax.plot([p[1] for p in traj], [p[2] for p in traj], ":", color="C0", alpha=0.5,
                     label="gradient, monitor simulations added")

@@ -29,6 +29,7 @@ from harpy_jax.tune import (
     Design,
     ObjectiveSpec,
     Plant,
+    evaluate_terms,
     filter_spec,
     make_objective,
     simulate_cases,
@@ -173,6 +174,15 @@ def test_harpy_tune_rejects_bad_config(tmp_path):
     p.write_text('[optimizer]\nparametrisation = "log"\nschedule = "cosine"\nfinal_lr = 0.05\n')
     cfg = read_tune_config(p)
     assert (cfg.parametrisation, cfg.schedule, cfg.final_lr) == ("log", "cosine", 0.05)
+    p.write_text('[optimizer]\nvariance_reduction = "svrg"\n')
+    with pytest.raises(hj.InputError, match="optimizer.variance_reduction"):
+        read_tune_config(p)
+    p.write_text('[optimizer]\naverage = 1.0\n')
+    with pytest.raises(hj.InputError, match="optimizer.average"):
+        read_tune_config(p)
+    p.write_text('[optimizer]\nvariance_reduction = "saga"\naverage = 0.5\noptimizer = "sgd"\n')
+    cfg = read_tune_config(p)
+    assert (cfg.variance_reduction, cfg.average, cfg.optimizer) == ("saga", 0.5, "sgd")
 
 
 def test_example_tune_config_reads():
@@ -385,3 +395,39 @@ def test_saga_reaches_the_finite_sum_optimum_where_sgd_stalls():
     for name, k in zip(("['pitch_kp']", "['pitch_ki']", "['torque_kp']"), _KEYS):
         assert still.history[3]["direction"][name] == pytest.approx(float(g_full[k]), rel=1e-12)
     assert [len(set(sum((h["batch"] for h in still.history[:4]), [])))] == [4]  # the first pass: each case once
+
+
+@pytest.mark.slow
+def test_case_contributions_sum_to_the_full_gradient(tiny):
+    """The variance-reduced loop's per-case function on the closed loop: with the table holding
+    every case's terms at x, its value is the objective of all cases simulated together and the
+    cases' contributions sum to that objective's gradient (reference: ``_value_and_grad`` on all
+    cases; the pooled DEL, the energy constraint's penalty and the smooth maxima composed exactly)."""
+    from harpy_jax.tune.objective import TERMS
+    from harpy_jax.tune.optimize import _ByIdentity, _case_value_and_grad, _value_and_grad
+
+    tb, model = tiny
+    plant = Plant.make(model, appendix_d_controller(tb))
+    cases = steady_cases(tb, [12.0, 14.0], float(tb.controller.rated_rotor_speed), math.radians(4.0), 15,
+                         spinup_steps=3)
+    spec = ObjectiveSpec(weights={"speed_penalty": 1.0, "root_My_DEL_Nm": 1.0, "max_rotor_speed_rpm": 1.0},
+                         scales={"root_My_DEL_Nm": 1e6, "max_rotor_speed_rpm": 10.0},
+                         constraints=(Constraint("energy_J", 1e12, "ge"),), rho=10.0)
+    params, static = eqx.partition(plant, filter_spec(plant, lambda p: (p.controller.pitch_kp, p.controller.torque_kp)))
+    ref = jax.tree_util.tree_map(lambda v: v, params)
+    x = jax.tree_util.tree_map(lambda v: jnp.asarray(0.1), params)  # log factors e^0.1
+    key, flag, lam = _ByIdentity(spec), jnp.asarray(True), spec.initial_multipliers()
+    (v_full, aux_full), g_full = _value_and_grad(x, ref, flag, key, static, cases, lam)
+    per = [eqx.filter_jit(evaluate_terms)(eqx.combine(jax.tree_util.tree_map(lambda r: r * np.exp(0.1), ref), static),
+                                          cases.take([i])) for i in range(2)]
+    table = {k: jnp.stack([p_[k] for p_ in per]) for k in TERMS}
+    ones = jnp.ones(2)
+    total = None
+    for i in range(2):
+        (v, aux), g = _case_value_and_grad(x, ref, flag, key, static, cases, jnp.asarray(i), table, ones, lam)
+        assert float(v) == pytest.approx(float(v_full), rel=1e-10)
+        total = g if total is None else jax.tree_util.tree_map(jnp.add, total, g)
+    assert float(aux_full["parts"]["constraint:energy_J"]) > 0
+    for a, b in zip(jax.tree_util.tree_leaves(total), jax.tree_util.tree_leaves(g_full)):
+        assert float(a) == pytest.approx(float(b), rel=1e-8)
+        assert abs(float(b)) > 0

@@ -39,6 +39,9 @@ A TUNE.toml (every key optional; SI, angles in radians)::
     parametrisation = "relative"   # or "log": adam steps on log(p / p0), factors (every start non-zero)
     schedule = "constant"          # or "cosine" | "exponential": the rate decayed over the iterations
     final_lr = 0.1                 # decayed schedules: the last step's rate / learning_rate
+    variance_reduction = "none"    # or "saga" | "sag": one seed per iteration, a table of every seed's terms
+    average = 0.0                  # EMA decay of the iterates (0: none)
+    optimizer = "adam"             # or "sgd"
 
 Wrong keys, types and values raise :class:`harpy_jax.InputError` naming the file and field.
 """
@@ -58,7 +61,8 @@ _KEYS = {
     "wind": {"speeds", "train_seeds", "heldout_seeds", "i_ref", "ny"},
     "params": {"names"},
     "objective": {"weights", "normalise", "method", "rho", "constraints"},
-    "optimizer": {"iterations", "batch", "learning_rate", "bounds", "seed", "parametrisation", "schedule", "final_lr"},
+    "optimizer": {"iterations", "batch", "learning_rate", "bounds", "seed", "parametrisation", "schedule", "final_lr",
+                  "variance_reduction", "average", "optimizer"},
 }
 
 
@@ -96,6 +100,9 @@ class TuneConfig:
     parametrisation: str = "relative"
     schedule: str = "constant"
     final_lr: float = 0.1
+    variance_reduction: str = "none"
+    average: float = 0.0
+    optimizer: str = "adam"
 
 
 def _num(path, key, v, *, integer=False, positive=False):
@@ -202,9 +209,10 @@ def read_tune_config(path) -> TuneConfig:
         cfg.batch = int(_num(path, "optimizer.batch", op["batch"], integer=True, positive=True))
     if "seed" in op:
         cfg.seed = int(_num(path, "optimizer.seed", op["seed"], integer=True))
-    from .optimize import PARAMETRISATIONS, SCHEDULES
+    from .optimize import OPTIMIZERS, PARAMETRISATIONS, SCHEDULES
 
-    for k, allowed in (("parametrisation", PARAMETRISATIONS), ("schedule", SCHEDULES)):
+    for k, allowed in (("parametrisation", PARAMETRISATIONS), ("schedule", SCHEDULES),
+                       ("variance_reduction", ("none", "sag", "saga")), ("optimizer", OPTIMIZERS)):
         if k in op:
             if op[k] not in allowed:
                 raise InputError(path, f"optimizer.{k}", f"one of {allowed}", op[k])
@@ -213,6 +221,10 @@ def read_tune_config(path) -> TuneConfig:
         cfg.final_lr = float(_num(path, "optimizer.final_lr", op["final_lr"], positive=True))
         if cfg.final_lr > 1.0:
             raise InputError(path, "optimizer.final_lr", "a fraction of the rate in (0, 1]", cfg.final_lr)
+    if "average" in op:
+        cfg.average = float(_num(path, "optimizer.average", op["average"]))
+        if not 0.0 <= cfg.average < 1.0:
+            raise InputError(path, "optimizer.average", "an EMA decay in [0, 1) (0: no averaging)", cfg.average)
     for k in ("learning_rate", "bounds"):
         if k in op:
             if not isinstance(op[k], dict):
@@ -275,6 +287,8 @@ def run_config(cfg: TuneConfig, *, progress=print) -> dict:
                learning_rates=cfg.learning_rate, bounds={k: tuple(v) for k, v in cfg.bounds.items()},
                seed=cfg.seed, eval_every=max(1, cfg.iterations // 4), parametrisation=cfg.parametrisation,
                schedule=cfg.schedule, final_lr=cfg.final_lr, log=out / "log.jsonl",
+               variance_reduction=None if cfg.variance_reduction == "none" else cfg.variance_reduction,
+               average=cfg.average, optimizer=cfg.optimizer,
                callback=lambda e: progress(f"  iteration {e['iteration']:3d}: objective {e['objective']:.6g}"))
     plot_convergence(res.history, out / "convergence.png", title=cfg.name, evaluations=res.evaluations)
     result = {
