@@ -4,19 +4,30 @@
   :func:`realise`.
 * :mod:`~harpy_jax.tune.loop` — the simulator's step in the tuning interface and the checkpointed time loop.
 * :mod:`~harpy_jax.tune.objective` — :class:`Cases`, the terms, :class:`ObjectiveSpec`,
-  :func:`make_objective` (``objective(params, static, cases)``).
+  :func:`make_objective` (``objective(params, static, cases)``), :func:`pool_terms` (a set's terms
+  from its cases' own).
 * :mod:`~harpy_jax.tune.cases` — turbulent seeds and the appendix-D baseline controller.
 * :mod:`~harpy_jax.tune.optimize` — the optax loop (:func:`~harpy_jax.tune.optimize.descend` on any
-  objective, :func:`~harpy_jax.tune.optimize.tune` on a plant), held-out evaluation, log and plot;
+  objective, :func:`~harpy_jax.tune.optimize.tune` on a plant; minibatches, or SAG / SAGA over the
+  training cases), held-out evaluation, log and plot;
   ``harpy tune TUNE.toml``.
 """
 
 from .loop import CHECKPOINTS, LoopState, free_rotor_step, prescribed_step, run_reduced
-from .objective import TERMS, Cases, Constraint, ObjectiveSpec, evaluate_terms, make_objective, simulate_cases
+from .objective import (
+    TERMS,
+    Cases,
+    Constraint,
+    ObjectiveSpec,
+    evaluate_terms,
+    make_objective,
+    pool_terms,
+    simulate_cases,
+)
 from .plant import Design, Plant, design_turbine, filter_spec, realise
 
 __all__ = [
     "CHECKPOINTS", "Cases", "Constraint", "Design", "LoopState", "ObjectiveSpec", "Plant", "TERMS",
     "design_turbine", "free_rotor_step", "evaluate_terms", "filter_spec", "make_objective",
-    "prescribed_step", "realise", "run_reduced", "simulate_cases",
+    "pool_terms", "prescribed_step", "realise", "run_reduced", "simulate_cases",
 ]
