@@ -2,7 +2,7 @@
 
     python experiments/005_tune_pitch_controller.py [--json FILE] [--plot PNG] [--duration 60]
         [--iters 60] [--batch 1] [--lr 0.2] [--param log] [--schedule cosine] [--final-lr 0.1]
-        [--eval-every 2] [--vr saga|sag|none] [--average 0] [--optimizer adam|sgd] [--nm-step 0 0.3]
+        [--eval-every 2] [--vr none|sag|saga] [--average 0] [--optimizer adam|sgd] [--nm-step 0 0.3]
         [--nm-budget 168] [--nm-cache FILE] [--sections 9] [--rigid] [--train 8] [--heldout 8]
 
 The DTU 10 MW in turbulent wind (Mann boxes, IEC class B, I_ref = 0.14, shear 0.2) at mean wind
@@ -128,7 +128,7 @@ def main(argv=None):
     ap.add_argument("--nm-step", type=float, nargs="+", default=[0.0, 0.3],
                     help="Nelder-Mead initial simplex steps (relative, x0 + step e_i; 0: scipy's 5 %%); "
                          "several: one run each, the best of them is the target")
-    ap.add_argument("--vr", choices=("none", "sag", "saga"), default="saga",
+    ap.add_argument("--vr", choices=("none", "sag", "saga"), default="none",
                     help="variance reduction over the training seeds (tune.tune's variance_reduction)")
     ap.add_argument("--average", type=float, default=0.0, help="EMA decay of the iterates (0: none)")
     ap.add_argument("--optimizer", choices=("adam", "sgd"), default="adam")
