@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override the case's time integrator (newmark: implicit Newmark-beta, for stiff structures)")
     parser.add_argument("--all-dofs", action="store_true",
                         help="keep the DOFs too stiff for an explicit step active (lock_stiff_dofs = false; with --integrator newmark)")
+    parser.add_argument("--torsion", action=argparse.BooleanOptionalAction, default=None,
+                        help="quasi-static blade torsion on/off (default: the case's; on when flexible)")
     parser.add_argument("--tower-shadow", choices=("none", "potential"), default=None,
                         help="override the case's [wind] tower_shadow (potential: the tower's potential flow)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -51,6 +53,8 @@ def summary_of(res) -> dict:
         "tip_flap_m": m("tip_flap"), "tip_edge_m": m("tip_edge"), "tower_top_y_m": m("tower_top_y"),
         "rotor_speed_rpm": m("rotor_speed") * 30.0 / np.pi, "pitch_deg": float(np.degrees(m("pitch"))),
     }
+    if "tip_twist" in ch:  # blade torsion
+        out["last_revolution_mean"]["tip_twist_deg"] = float(np.degrees(m("tip_twist")))
     if "electrical_power" in ch:  # free rotor
         out["last_revolution_mean"].update(electrical_power_W=m("electrical_power"),
                                            generator_torque_Nm=m("generator_torque"))
@@ -86,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         case = case.replace(integrator=args.integrator)
     if args.all_dofs:
         case = case.replace(lock_stiff_dofs=False)
+    if getattr(args, "torsion", None) is not None:
+        case = case.replace(torsion=args.torsion)
     if args.tower_shadow is not None:
         case = case.replace(tower_shadow=args.tower_shadow)
     turbine = load_turbine(case.turbine)
