@@ -28,8 +28,9 @@ rated, T [kN]). Targets: power within 2 % at 5–25 m/s, rated (≥ 12 m/s) with
 2 %, pitch 1°, thrust 3 %.
 
 **Where a difference from the .pwr comes from** (JSON ``decomposition``, per wind): with the
-project's rigid steady BEM (:func:`harpy_jax.aero.steady.steady_state`, uniform axial wind, as
-experiment 007), P_ours / P_ref = (P_BEM(.pwr's Ω, θ) / P_ref) · (P_BEM(our Ω, θ) / P_BEM(.pwr's
+project's steady BEM (:func:`harpy_jax.aero.steady.steady_state`, uniform axial wind, as
+experiment 007; rigid, or with the same quasi-static blade torsion as the simulation when it has
+it), P_ours / P_ref = (P_BEM(.pwr's Ω, θ) / P_ref) · (P_BEM(our Ω, θ) / P_BEM(.pwr's
 Ω, θ)) · (P_ours / P_BEM(our Ω, θ)): the *aerodynamic model* at HAWCStab2's operating point, the
 *controller's set points* (our mean rotor speed and pitch against HAWCStab2's), and the rest (*the
 simulation*: flexibility, tilt and cone, dynamic inflow and stall settled). Likewise the thrust.
@@ -81,7 +82,10 @@ def closed_loop(turbine, case, tsr, cp, min_pitch_schedule=True):
     model, op = build(turbine, case)
     ctrl = VariableSpeedPitchController.from_turbine(turbine, tsr_opt=tsr, cp_opt=cp)
     if min_pitch_schedule:
-        ctrl = ctrl.with_min_pitch_schedule(steady_torque(turbine))
+        # The C_P-optimal pitch of the simulated blade: with the torsion the model twists under load,
+        # so the table comes from the steady BEM with the same quasi-static torsion.
+        opts = {} if model.torsion is None else {"torsion": model.torsion}
+        ctrl = ctrl.with_min_pitch_schedule(steady_torque(turbine, **opts))
     op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(turbine, ctrl), is_leaf=lambda x: x is None)
     return model, op
 
@@ -154,9 +158,10 @@ def compare(res, wind):
     return out
 
 
-def decompose(res, turbine):
+def decompose(res, turbine, torsion=None):
     """Per wind of the .pwr (5–25 m/s): the relative power and thrust differences split into the
-    aerodynamic model, the controller's set points and the simulation (module docstring)."""
+    aerodynamic model, the controller's set points and the simulation (module docstring); the
+    steady BEM with ``torsion`` (the simulation's quasi-static torsion) when given."""
     from harpy_jax.aero.steady import steady_state, turbine_section_polars
 
     path = RES / "hawcstab2_wetb" / "dtu10mw_v1.pwr"
@@ -164,6 +169,7 @@ def decompose(res, turbine):
         return None
     ref = read_pwr(path)
     sp = turbine_section_polars(turbine)
+    opts = {} if torsion is None else {"torsion": torsion}
     w = np.asarray(res["wind_m_s"])
     rows = []
     for k, v in enumerate(ref["wind"]):
@@ -171,9 +177,10 @@ def decompose(res, turbine):
         if v < 5.0 - 1e-9 or not i.size:
             continue
         i = int(i[0])
-        b_ref = steady_state(turbine, v, ref["rpm"][k] * math.pi / 30, math.radians(ref["pitch_deg"][k]), polars=sp)
+        b_ref = steady_state(turbine, v, ref["rpm"][k] * math.pi / 30, math.radians(ref["pitch_deg"][k]), polars=sp,
+                             **opts)
         b_our = steady_state(turbine, v, res["rotor_speed_rpm"][i] * math.pi / 30, math.radians(res["pitch_deg"][i]),
-                             polars=sp)
+                             polars=sp, **opts)
         row = {"wind_m_s": float(v)}
         for key, ours, b1, b0, r in (("power", res["power_W"][i], float(b_our.power_W), float(b_ref.power_W),
                                       ref["power_W"][k]),
@@ -283,18 +290,18 @@ def main(argv=None):
         "all_finite": bool(np.all(m["finite"])),
     }
     res["comparison"] = compare(res, w)
-    res["decomposition"] = decompose(res, turbine)
+    res["decomposition"] = decompose(res, turbine, model.torsion)
     res["settings"] = {"duration_s": args.duration, "average_s": args.average, "dt": case.dt,
                        "flexible": not args.rigid, "torsion": bool(model.torsion is not None),
                        "sections": int(turbine.planform.span.shape[0]),
                        "controller": f"VariableSpeedPitchController.from_turbine(tsr_opt={args.tsr}, cp_opt={cp:.5f})"
-                       + ("" if args.no_min_pitch_schedule else ".with_min_pitch_schedule(steady BEM)"),
+                       + ("" if args.no_min_pitch_schedule else ".with_min_pitch_schedule(steady BEM" + (", torsion" if model.torsion is not None else "") + ")"),
                        "min_pitch_schedule": None if not ctrl.has_min_pitch_schedule else {
                            "wind_m_s": np.asarray(ctrl.min_pitch_wind).tolist(),
                            "pitch_deg": np.degrees(np.asarray(ctrl.min_pitch_table)).tolist()},
                        "batch": "one jax.vmap over the wind speeds", "wall_s_compile_and_run": wall,
                        "wall_s_total": time.time() - t_start,
-                       "machine": "2-core CPU shared by ~7 engineers (timings indicative)"}
+                       "machine": "2-core CPU (timings indicative)"}
     print(f"{'V':>5s} {'P_aero MW':>10s} {'P_el MW':>8s} {'rpm':>6s} {'pitch':>6s} {'T kN':>7s} {'cp':>6s}")
     for i, v in enumerate(w):
         print(f"{v:5.1f} {res['power_W'][i] / 1e6:10.4f} {res['electrical_power_W'][i] / 1e6:8.4f} "
