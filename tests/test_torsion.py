@@ -313,3 +313,26 @@ def test_steady_solver_torsion_gradient(steady_pair):
     fd = (float(f(0.02 + 1e-6)) - float(f(0.02 - 1e-6))) / 2e-6
     assert np.isfinite(g)
     np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+def test_design_factors_reach_the_torsion(setup, small):
+    """The tuning plant's design (harpy_jax.tune.plant): GJ scales with ``stiffness_scale`` and the
+    aerodynamic-centre and reference-point offsets follow ``chord_scale``, equal to the torsion
+    built from the designed turbine (``QuasiStaticTorsion.from_turbine(design_turbine(...))``), and
+    differentiable in the factors."""
+    from harpy_jax.tune.plant import Design, Plant, design_turbine, realise
+
+    _, tors, _, _, _ = setup
+    design = eqx.tree_at(lambda d: (d.stiffness_scale, d.chord_scale), Design.identity(), (1.3, 1.1))
+    plant = eqx.tree_at(lambda p: p.design, Plant.make(tors), design)
+    got = realise(plant)[0].torsion
+    ref = QuasiStaticTorsion.from_turbine(design_turbine(small, design))
+    for name in ("gj", "sc_from_ac", "sc_from_ref"):
+        np.testing.assert_allclose(np.asarray(getattr(got, name)), np.asarray(getattr(ref, name)),
+                                   rtol=1e-12, atol=1e-12, err_msg=name)
+
+    def tip_offset(s):
+        d = eqx.tree_at(lambda d: d.chord_scale, Design.identity(), s)
+        return realise(eqx.tree_at(lambda p: p.design, plant, d))[0].torsion.sc_from_ac[-1, 0]
+
+    np.testing.assert_allclose(float(jax.grad(tip_offset)(1.0)), -0.25 * float(small.planform.chord[-1]), rtol=1e-12)
