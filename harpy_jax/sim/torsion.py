@@ -53,6 +53,11 @@ from jaxtyping import Array, Float
 from ..turbine import Turbine
 
 
+AC_FROM_HALF_CHORD = 0.25
+"""The aerodynamic centre (c/4 from the leading edge) from the half chord, towards the leading edge,
+as a fraction of the chord."""
+
+
 def cumulative_trapezoid_matrices(span):
     """``(to_tip, from_root, ddz)``, (sec, sec) NumPy arrays on the stations ``span`` (sec,):
     f @ to_tip = ∫_r^R f ds and f @ from_root = ∫_0^r f ds at each station (trapezoid rule; f held
@@ -113,7 +118,7 @@ class QuasiStaticTorsion(eqx.Module):
         x_sh = np.interp(span, s_st, np.asarray(st.x_sh, dtype=float))
         y_sh = np.interp(span, s_st, np.asarray(st.y_sh, dtype=float))
         chord = np.asarray(pf.chord, dtype=float)
-        x_ac = 0.25 * chord  # c/4 from the leading edge: +c/4 from the half chord
+        x_ac = AC_FROM_HALF_CHORD * chord  # c/4 from the leading edge: +c/4 from the half chord
         x_ref = (0.5 - np.asarray(pf.pitch_axis, dtype=float)) * chord
         dtype = jnp.result_type(pf.span)
         to_tip, from_root, ddz = (jnp.asarray(a, dtype) for a in cumulative_trapezoid_matrices(span))
@@ -122,6 +127,21 @@ class QuasiStaticTorsion(eqx.Module):
             sc_from_ac=jnp.asarray(np.stack([x_sh - x_ac, y_sh], -1), dtype),
             sc_from_ref=jnp.asarray(np.stack([x_sh - x_ref, y_sh], -1), dtype),
             geometric=geometric,
+        )
+
+    def scaled(self, chord, pitch_axis, chord_scale=1.0, stiffness_scale=1.0) -> "QuasiStaticTorsion":
+        """This torsion for the blade with GJ × ``stiffness_scale`` and the chord × ``chord_scale``
+        (``chord``, ``pitch_axis``: the unscaled planform at the sections): what :meth:`from_turbine`
+        gives for that blade (the offsets are linear in the chord), in ``jnp`` so that the factors
+        stay differentiable (the tuning plant's design, :func:`harpy_jax.tune.plant.realise`)."""
+        ds = chord_scale - 1.0
+        dx_ac = -AC_FROM_HALF_CHORD * chord * ds  # x_sh − x_ac with x_ac = c s / 4
+        dx_ref = -(0.5 - pitch_axis) * chord * ds  # x_sh − x_ref with x_ref = (½ − pitch_axis) c s
+        zero = jnp.zeros_like(dx_ac)
+        return eqx.tree_at(
+            lambda t: (t.gj, t.sc_from_ac, t.sc_from_ref), self,
+            (self.gj * stiffness_scale, self.sc_from_ac + jnp.stack([dx_ac, zero], -1),
+             self.sc_from_ref + jnp.stack([dx_ref, zero], -1)),
         )
 
     @staticmethod

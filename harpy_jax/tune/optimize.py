@@ -291,8 +291,8 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
                 "multipliers": None if lam is None else np.asarray(lam).tolist(),
             }
             if average:
-                entry["average"] = {n: float(jnp.exp(v) if log_p else v)
-                                    for n, v in zip(names, jax.tree_util.tree_leaves(x_avg))}
+                entry["average"] = {nm: float(jnp.exp(v) if log_p else v)
+                                    for nm, v in zip(names, jax.tree_util.tree_leaves(x_avg))}
             if not all(np.all(np.isfinite(np.asarray(v))) for v in gl):
                 raise FloatingPointError(f"tune: non-finite gradient at iteration {it}: {entry['grad']}")
             if vr:
@@ -302,11 +302,12 @@ def descend(params0, value_and_grad, n_cases: int, *, value=None, iterations: in
                 k = mask.sum()
                 h_new = jax.tree_util.tree_map(lambda v: k * v, g)
                 s_table = jax.tree_util.tree_map(lambda t, v: t.at[i].set(v), s_table, aux["stats"])
-                if vr == "saga" and seen_before and k == n:
+                saga_step = vr == "saga" and seen_before and k == n
+                if saga_step:
                     mean_old = _sum_rows(h_table, np.full(n, 1.0 / n))
                     g = jax.tree_util.tree_map(lambda hn, t, m: hn - t[i] + m, h_new, h_table, mean_old)
                 h_table = jax.tree_util.tree_map(lambda t, v: t.at[i].set(v), h_table, h_new)
-                if not (vr == "saga" and seen_before and k == n):
+                if not saga_step:
                     g = _sum_rows(h_table, mask / k)  # SAG (and SAGA's first pass): the table's mean
                 entry["direction"] = {n_: float(v) for n_, v in zip(names, jax.tree_util.tree_leaves(g))}
             res.history.append(entry)

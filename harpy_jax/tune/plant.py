@@ -137,24 +137,6 @@ def design_turbine(turbine, design: Design):
     return eqx.tree_at(lambda t: (t.planform, t.structure), turbine, (pf, st))
 
 
-def _designed_torsion(torsion, base, design: Design):
-    """The quasi-static torsion of the designed blade: GJ × ``stiffness_scale`` and the chordwise
-    offsets of the chord × ``chord_scale`` — what :meth:`QuasiStaticTorsion.from_turbine` gives for
-    :func:`design_turbine`'s turbine (the aerodynamic centre at c/4, the section reference point at
-    ``pitch_axis`` of the chord; the shear centre is the structure's), written with ``jnp`` so that
-    the design factors stay differentiable."""
-    pf = base.planform
-    ds = design.chord_scale - 1.0
-    dx_ac = -0.25 * pf.chord * ds  # x_sh − x_ac with x_ac = c s / 4
-    dx_ref = -(0.5 - pf.pitch_axis) * pf.chord * ds  # x_sh − x_ref with x_ref = (½ − pitch_axis) c s
-    zero = jnp.zeros_like(dx_ac)
-    return eqx.tree_at(
-        lambda t: (t.gj, t.sc_from_ac, t.sc_from_ref), torsion,
-        (torsion.gj * design.stiffness_scale, torsion.sc_from_ac + jnp.stack([dx_ac, zero], -1),
-         torsion.sc_from_ref + jnp.stack([dx_ref, zero], -1)),
-    )
-
-
 def realise(plant: Plant, omega_ref=None):
     """``(model, loop)``: the model with the design applied and the closed loop (None without a
     controller). ``omega_ref``: the rotor speed at which the rebuilt structure's damping is set
@@ -166,7 +148,9 @@ def realise(plant: Plant, omega_ref=None):
         omega = 0.0 if omega_ref is None else omega_ref
         model = eqx.tree_at(lambda m: m.kinematics, model, _rebuilt_kinematics(turbine, model.kinematics, omega))
     if model.torsion is not None:
-        model = eqx.tree_at(lambda m: m.torsion, model, _designed_torsion(model.torsion, plant.model.turbine, plant.design))
+        pf, d = plant.model.turbine.planform, plant.design
+        model = eqx.tree_at(lambda m: m.torsion, model,
+                            model.torsion.scaled(pf.chord, pf.pitch_axis, d.chord_scale, d.stiffness_scale))
     loop = None
     if plant.controller is not None:
         i_r = rotor_inertia(turbine) if plant.rotor_inertia is None else plant.rotor_inertia
