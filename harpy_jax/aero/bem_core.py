@@ -20,6 +20,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
+from .._fastmath import arccos
+
 RHO_AIR = 1.225
 """Air density [kg/m³] (ISO standard atmosphere at sea level; the DTU 10 MW HAWC2 model's value)."""
 
@@ -63,7 +65,7 @@ def prandtl_tip_loss(r: ArrayLike, tip_radius: ArrayLike, n_blades: int | ArrayL
     f = jnp.clip(f, f_min, _F_EXP_MAX)
     big = jnp.asarray(_F_EXP_MAX, dtype=f.dtype)
     f = jnp.where(ok_s, f, big)  # sin φ → 0: f → ∞, F → 1
-    F = (2.0 / jnp.pi) * jnp.arccos(jnp.exp(-f))
+    F = (2.0 / jnp.pi) * arccos(jnp.exp(-f))  # the vectorised arccos (harpy_jax._fastmath)
     return jnp.where(inside, F, 0.0)
 
 

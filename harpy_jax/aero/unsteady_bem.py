@@ -39,6 +39,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._fastmath import atan2
 from . import skew
 from .bem_core import RHO_AIR, glauert_factor, hawc2_axial_induction, prandtl_tip_loss
 from .inflow import AbstractDynamicInflow, OyeDynamicInflow
@@ -328,7 +329,7 @@ def evaluate(
     v_rel_sq = ux * ux + uy * uy
     v_ok = v_rel_sq > 1e-12
     v_rel = jnp.where(v_ok, jnp.sqrt(jnp.where(v_ok, v_rel_sq, 1.0)), 0.0)
-    phi = jnp.where(v_ok, jnp.arctan2(jnp.where(v_ok, uy, 0.0), jnp.where(v_ok, -ux, 1.0)), 0.0)
+    phi = jnp.where(v_ok, atan2(jnp.where(v_ok, uy, 0.0), jnp.where(v_ok, -ux, 1.0)), 0.0)
     alpha = phi - (pitch + twist)
     v_rel_safe = jnp.where(v_ok, v_rel, 1.0)
     sin_phi = jnp.where(v_ok, uy / v_rel_safe, 0.0)

@@ -123,8 +123,10 @@ class FlexibleKinematics(AbstractKinematics):
     def _aero(self, f4):
         if self.aero_weights is None:
             return aero_integrals(f4, self.sections)
-        # ∫ f4_c B_k dz as a fused product and sum (no small dot kernels)
-        return jnp.sum(f4[:, :, :, None] * self.aero_weights[None, :, None, :], axis=1)
+        # ∫ f4_c B_k dz as one matrix product over the sections, (blade·3, sec) × (sec, basis):
+        # as a broadcast product and sum XLA fused the whole per-section force computation into
+        # the (blade, sec, 3, basis) loop and evaluated it once per basis function (10 ×)
+        return jnp.einsum("bsc,sk->bck", f4, self.aero_weights)
 
     def _matrices(self, q, qd, omega, omega_dot, azimuth, f4):
         aero = self._aero(f4)

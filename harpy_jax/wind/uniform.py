@@ -56,7 +56,9 @@ class PowerLawShear(AbstractWind):
         # Heights at or below the ground give zero wind (safe power for the gradient).
         above = height > 1e-3
         safe_h = jnp.where(above, height, self.ref_height)
-        factor = jnp.where(above, (safe_h / self.ref_height) ** self.exponent, 0.0)
+        # (h/h_ref)^α as exp(α log(h/h_ref)): XLA:CPU's float64 pow is a scalar library call
+        # (≈ 13 ns per point), exp and log vectorise (≈ 6 ns); equal to a few ulp
+        factor = jnp.where(above, jnp.exp(self.exponent * jnp.log(safe_h / self.ref_height)), 0.0)
         u = self.speed * _direction(jnp.asarray(self.yaw, dtype=jnp.result_type(float)))
         return factor[..., None] * jnp.broadcast_to(u, x0.shape)
 
