@@ -3,6 +3,7 @@
     python experiments/002_load_case_2_1.py [--json FILE] [--seeds 6] [--duration 1000]
         [--discard 400] [--dt 0.02] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
         [--devices N] [--box-dtype float32|float64] [--no-ynn] [--tower-shadow none|potential]
+        [--dtype float64|float32]
 
 Boxes: harpy_jax.wind.mann with the thesis's parameters (L = 33.6 m, Γ = 3.9, αε^{2/3} = 0.124),
 nx × nyz × nyz points, dx = u·T/nx, dy = dz = 6 m (a 186 m square over the 178 m rotor), one
@@ -162,10 +163,16 @@ def main(argv=None) -> int:
                         "no_ynn_fusions: faster for vmapped batches, same results to round-off)")
     p.add_argument("--tower-shadow", choices=("none", "potential"), default="none",
                    help="the tower's potential flow added to the turbulent wind (default none)")
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64",
+                   help="the simulation's floating-point type (float32: jax_enable_x64 off; the "
+                        "boxes then float32 too)")
     p.add_argument("--grad-duration", type=float, default=0.0,
                    help="also d(M_y,eq)/d(chord scale), AD vs FD, on one seed of this length "
                         "[s] (0: skip); first half discarded")
     a = p.parse_args(argv)
+    if a.dtype == "float32":
+        jax.config.update("jax_enable_x64", False)  # before the turbine is loaded
+        a.box_dtype = "float32"
     if a.devices > 1:
         from harpy_jax.sim.simulate import host_devices
 
@@ -250,7 +257,7 @@ def main(argv=None) -> int:
         "means_Nm": {k: float(np.mean(v)) for k, v in sig.items()},
         "per_seed": per_seed, "wall_s": wall_s, "compile_s": compile_s, "box_gen_s": box_s,
         "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices, "no_ynn_fusions": "xla_cpu_experimental_ynn_fusion_type" in os.environ.get("XLA_FLAGS", ""),
-        "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow,
+        "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow, "dtype": a.dtype,
         "backend": jax.default_backend(),
     }
     if a.grad_duration > 0:

@@ -9,6 +9,15 @@ from __future__ import annotations
 import os
 from importlib import metadata
 
+# Other XLA:CPU flags of jaxlib 0.10.2 tried on case 2.0 (flexible, 40 sections; one RK4 step,
+# single and vmapped over 32 cases; process CPU time, each flag in its own process, 2026-12-18,
+# speed3, machine shared at load 2–7): none is worth a default. Within the noise (±5 %):
+# --xla_cpu_prefer_vector_width=512 and =128, --xla_cpu_use_fusion_emitters=false,
+# --xla_cpu_enable_concurrency_optimized_scheduler=false, --xla_cpu_max_isa=AVX2,
+# --xla_cpu_enable_fast_min_max=true, --xla_cpu_use_thunk_runtime=false (accepted, no effect),
+# --xla_cpu_parallel_codegen_split_count=1. Rejected as unknown (fatal): --xla_cpu_use_multi_output_fusion,
+# --xla_cpu_disable_loop_unrolling, --xla_cpu_disable_slp_vectorizer. --xla_cpu_enable_fast_math
+# was not tried: it changes the results (no NaN/inf handling, reassociation).
 YNN_OFF_FLAG = "--xla_cpu_experimental_ynn_fusion_type="
 # the jaxlib releases whose XLA knows the flag and where it was measured (an unknown XLA flag is
 # a fatal error, so other releases are left alone)
