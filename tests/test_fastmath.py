@@ -8,7 +8,8 @@
 * A short simulation with them (and the shear as exp(α log(h/h_ref)), the modal forces as one
   matrix product) against the same simulation with the former forms (``jnp.arctan2``,
   ``jnp.arccos``, ``**``, the broadcast product and sum, frozen below): every channel, spanwise
-  array and state to 1e-12 of its magnitude — rigid (default run) and flexible (slow).
+  array and state to 1e-12 of its magnitude — one right-hand side (rigid, default run), short
+  runs rigid and flexible (slow).
 """
 
 from __future__ import annotations
@@ -152,6 +153,32 @@ def small():
     return with_sections(hj.load_turbine("dtu_10mw"), 7)
 
 
+def test_vectorised_forms_same_rhs_rigid(small, monkeypatch):
+    """One right-hand side (rigid, case 2.0's sheared wind, zero induction at ψ = 0.3): the same
+    state derivative (induction and stall rates: φ, α, Prandtl's F, the shear) with the former
+    forms."""
+    from harpy_jax.aero import bem_core, unsteady_bem
+    from harpy_jax.wind.uniform import PowerLawShear
+
+    model, op = build(small, thesis_case("2.0", duration=0.3, flexible=False))
+    state = dataclasses.replace(_zero_induction_state(model), azimuth=jnp.asarray(0.3))
+    rhs = lambda m, s, o: sm.rates(m, s, o, outputs=False)  # noqa: E731
+    new = eqx.filter_jit(rhs)(model, state, op)
+    with monkeypatch.context() as mp:
+        mp.setattr(unsteady_bem, "atan2", jnp.arctan2)
+        mp.setattr(bem_core, "arccos", jnp.arccos)
+        mp.setattr(PowerLawShear, "velocity", _old_shear_velocity)
+        old = eqx.filter_jit(lambda m, s, o: rhs(m, s, o))(model, state, op)
+    leaves_new, leaves_old = jax.tree_util.tree_leaves(new), jax.tree_util.tree_leaves(old)
+    assert len(leaves_new) == len(leaves_old)
+    for a, b in zip(leaves_new, leaves_old):
+        a, b = np.asarray(a), np.asarray(b)
+        scale = max(1.0, float(np.max(np.abs(b)))) if b.size else 1.0
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale)
+    assert float(jnp.max(jnp.abs(new.inflow.w))) > 0.1  # the induction moves
+
+
+@pytest.mark.slow
 def test_vectorised_forms_same_run_rigid(small, monkeypatch):
     """Rigid, sheared (case 2.0's wind), stage scan, from zero induction."""
     model, op = build(small, thesis_case("2.0", duration=0.3, flexible=False))
