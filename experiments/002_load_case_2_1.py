@@ -68,14 +68,17 @@ THESIS_RECORD_S = 6 * 600.0  # thesis ch. 5.2.2: 6 seeds × the last 600 s of 10
 CHANNELS = ("root_mx", "root_my", "root_mx_aero", "root_my_aero", "shaft_torque", "tilt_moment", "yaw_moment")
 
 
-def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None, tower_shadow: str = "none"):
+def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None, tower_shadow: str = "none",
+          damping_ratio: float = 0.005):
     """Thesis case 2.0 (flexible unless ``rigid``) on the DTU 10 MW: (turbine, case, model, op);
-    ``tower_shadow``: the case's ``[wind] tower_shadow``."""
+    ``tower_shadow``: the case's ``[wind] tower_shadow``; ``damping_ratio``: its ``[structure]
+    damping_ratio``."""
     from harpy_jax import load_turbine
     from harpy_jax.sim.case import thesis_case
     from harpy_jax.sim.simulate import build, with_sections
 
-    case = thesis_case("2.0", duration=duration, dt=dt, flexible=not rigid, tower_shadow=tower_shadow)
+    case = thesis_case("2.0", duration=duration, dt=dt, flexible=not rigid, tower_shadow=tower_shadow,
+                       damping_ratio=damping_ratio)
     turbine = load_turbine(case.turbine)
     if n_sections is not None:
         turbine = with_sections(turbine, n_sections)
@@ -160,6 +163,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-ynn", action="store_true",
                    help="keep XLA's CPU backend from using YNNPACK kernels (harpy_jax.sim.simulate."
                         "no_ynn_fusions: faster for vmapped batches, same results to round-off)")
+    p.add_argument("--damping-ratio", type=float, default=0.005,
+                   help="modal structural damping ratio of the flexible DOFs (the thesis's runs: 0)")
     p.add_argument("--tower-shadow", choices=("none", "potential"), default="none",
                    help="the tower's potential flow added to the turbulent wind (default none)")
     p.add_argument("--grad-duration", type=float, default=0.0,
@@ -176,7 +181,8 @@ def main(argv=None) -> int:
         no_ynn_fusions()  # before the first computation
 
     u = 8.0
-    turbine, case, model, op = setup(a.duration, a.dt, a.rigid, tower_shadow=a.tower_shadow)
+    turbine, case, model, op = setup(a.duration, a.dt, a.rigid, tower_shadow=a.tower_shadow,
+                                        damping_ratio=a.damping_ratio)
     hub_h = float(turbine.rotor.hub_height)
     dx = u * a.duration / a.nx
     dyz = 6.0
@@ -250,11 +256,12 @@ def main(argv=None) -> int:
         "means_Nm": {k: float(np.mean(v)) for k, v in sig.items()},
         "per_seed": per_seed, "wall_s": wall_s, "compile_s": compile_s, "box_gen_s": box_s,
         "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices, "no_ynn_fusions": "xla_cpu_experimental_ynn_fusion_type" in os.environ.get("XLA_FLAGS", ""),
-        "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow,
+        "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow, "damping_ratio": a.damping_ratio,
         "backend": jax.default_backend(),
     }
     if a.grad_duration > 0:
-        _, gcase, gmodel, gop = setup(a.grad_duration, a.dt, a.rigid, tower_shadow=a.tower_shadow)
+        _, gcase, gmodel, gop = setup(a.grad_duration, a.dt, a.rigid, tower_shadow=a.tower_shadow,
+                                     damping_ratio=a.damping_ratio)
         gnx = 1024
         gdx = u * a.grad_duration / gnx
         gbox = mann_box(keys[0], 0.124, **dict(grid, nx=gnx, dx=gdx)).astype(a.box_dtype)

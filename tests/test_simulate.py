@@ -372,6 +372,34 @@ def test_case_file_reading(tmp_path):
         read_case(p)
 
 
+def test_structural_damping_ratio_of_a_case(tmp_path, monkeypatch):
+    """``[structure] damping_ratio`` is read strictly and reaches the flexible model's builder
+    (:func:`harpy_jax.sim.structure.flexible_kinematics`, which adds 2 ζ ω_i M_ii); ζ = 0 is the
+    thesis's case 2.1 set-up; a negative ratio is refused with the field named."""
+    import harpy_jax.sim.structure as st
+
+    p = tmp_path / "c.toml"
+    p.write_text("[structure]\nflexible = true\ndamping_ratio = 0.0\n")
+    c = read_case(p)
+    assert c.damping_ratio == 0.0 and Case().damping_ratio == 0.005
+    p.write_text("[structure]\ndamping_ratio = -0.01\n")
+    with pytest.raises(InputError, match=r"structure\.damping_ratio"):
+        read_case(p)
+
+    class Built(Exception):
+        pass
+
+    def builder(turbine, dt, *, damping_ratio, **kw):
+        raise Built(damping_ratio)
+
+    monkeypatch.setattr(st, "flexible_kinematics", builder)
+    turbine = hj.load_turbine("dtu_10mw")
+    for z in (0.0, 0.02):
+        with pytest.raises(Built) as e:
+            build(turbine, thesis_case("2.0", duration=1.0, damping_ratio=z))
+        assert e.value.args == (z,)
+
+
 @pytest.mark.slow
 def test_quickstart_notebook_runs(tmp_path, monkeypatch):
     """experiments/000_quickstart.ipynb executes top to bottom (short settings)."""

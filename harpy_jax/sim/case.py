@@ -63,6 +63,8 @@ A case file (all keys optional; SI units, angles in radians unless the key ends 
     flexible = false
     lock_stiff_dofs = true        # lock DOFs too stiff for an explicit step (ω dt > 1); false keeps
                                   #   all DOFs active (use with integrator = "newmark")
+    damping_ratio = 0.005         # modal structural damping ratio ζ of every active DOF (2 ζ ω_i M_ii);
+                                  #   0 disregards the structural dissipation (the thesis's case 2.1)
     # torsion = true              # quasi-static blade torsion (elastic twist under the aerodynamic
                                   #   torque); when omitted: true when flexible, false when rigid
 
@@ -92,7 +94,7 @@ _SECTIONS = {
     "operation": {"rotor_speed", "rotor_speed_rpm", "pitch", "pitch_deg"},
     "geometry": {"tilt", "tilt_deg", "cone", "cone_deg"},
     "aero": {"dynamic_inflow", "dynamic_stall", "tip_loss", "glauert", "skew", "inflow_model", "induction"},
-    "structure": {"flexible", "lock_stiff_dofs", "torsion"},
+    "structure": {"flexible", "lock_stiff_dofs", "torsion", "damping_ratio"},
     "newmark": {"gamma", "beta", "iterations"},
     "output": {"spanwise_times"},
 }
@@ -138,6 +140,8 @@ class Case:
             γ = ½, else (γ + ½)²/4).
         lock_stiff_dofs: lock the structural DOFs too stiff for an explicit step (ω dt > 1,
             :func:`harpy_jax.sim.structure.flexible_kinematics`); False keeps all active.
+        damping_ratio: the modal structural damping ratio ζ added to every active structural DOF
+            (``[structure] damping_ratio``, default 0.005; :func:`harpy_jax.sim.structure.flexible_kinematics`).
         torsion: the blades' quasi-static elastic twist under their aerodynamic torque
             (:mod:`harpy_jax.sim.torsion`; ``[structure] torsion``); None (default): on with the
             flexible structure, off for the rigid turbine (experiments/015 and 003: with it the
@@ -177,6 +181,7 @@ class Case:
     newmark_iterations: int = 4
     lock_stiff_dofs: bool = True
     torsion: bool | None = None
+    damping_ratio: float = 0.005
 
     @property
     def n_steps(self) -> int:
@@ -377,6 +382,11 @@ def read_case(path: str | Path) -> Case:
     for key in ("flexible", "lock_stiff_dofs", "torsion"):
         if key in data.get("structure", {}):
             kw[key] = _bool(path, f"structure.{key}", data["structure"][key])
+    if "damping_ratio" in data.get("structure", {}):
+        zeta = _number(path, "structure.damping_ratio", data["structure"]["damping_ratio"])
+        if not 0.0 <= zeta < 1.0:
+            raise InputError(path, "structure.damping_ratio", "a damping ratio in [0, 1)", zeta)
+        kw["damping_ratio"] = zeta
     if "integrator" in data:
         if data["integrator"] not in INTEGRATORS:
             raise InputError(path, "integrator", f"one of {list(INTEGRATORS)}", data["integrator"])

@@ -122,6 +122,7 @@ def build(turbine: Turbine, case: Case, *, bem: UnsteadyBEM | None = None):
 
         omega0 = case.rotor_speed[1][0] if isinstance(case.rotor_speed, tuple) else case.rotor_speed
         kw["kinematics"], _note = flexible_kinematics(turbine, case.dt, omega=omega0,
+                                                      damping_ratio=case.damping_ratio,
                                                       max_omega_dt=1.0 if case.lock_stiff_dofs else math.inf)
         kw["unroll_stages"] = False
     if case.with_torsion:
