@@ -67,6 +67,20 @@ def _mtv(a: Float[Array, "... 3 3"], v: Float[Array, "... 3"]) -> Float[Array, "
 INDUCTIONS = ("thesis", "hawc2", "hawc2_yaw")
 """The quasi-steady induction models of :class:`UnsteadyBEM` (see the module docstring)."""
 
+STEADY_A_CT = {"thesis": "glauert", "hawc2": "hawc2", "hawc2_yaw": "hawc2"}
+"""The steady solver's momentum relation (``a_ct`` of :func:`harpy_jax.aero.steady.steady_state`)
+that matches each of :data:`INDUCTIONS` — the one place that pairs them, for a steady design (a
+controller's K and minimum-pitch table, a decomposition) of a time simulation: ``"thesis"`` →
+``"glauert"`` (the steady default, 3.80/3.84), ``"hawc2"`` and ``"hawc2_yaw"`` → ``"hawc2"``
+(the same a(C_T) polynomial; the steady solver has no yaw reduction, which is 1 in axial flow)."""
+
+
+def steady_a_ct(induction: str) -> str:
+    """The steady ``a_ct`` of the time simulation's ``induction`` (:data:`STEADY_A_CT`)."""
+    if induction not in STEADY_A_CT:
+        raise ValueError(f"induction: expected one of {list(INDUCTIONS)}, got {induction!r}")
+    return STEADY_A_CT[induction]
+
 
 class UnsteadyBEM(eqx.Module):
     """Options of the unsteady BEM (all switches static: they pick branches, not values).
@@ -99,6 +113,11 @@ class UnsteadyBEM(eqx.Module):
     def __check_init__(self):
         if self.induction not in INDUCTIONS:
             raise ValueError(f"UnsteadyBEM.induction: expected one of {list(INDUCTIONS)}, got {self.induction!r}")
+
+    @property
+    def steady_a_ct(self) -> str:
+        """The steady solver's ``a_ct`` that matches :attr:`induction` (:func:`steady_a_ct`)."""
+        return steady_a_ct(self.induction)
 
 
 class AeroEvaluation(eqx.Module):
