@@ -17,6 +17,13 @@ the project's steady BEM at 6 rpm
 (:func:`harpy_jax.sim.model.initial_state`) and the means are taken over the last
 ``--average`` seconds, once settled.
 
+``--induction thesis|hawc2`` (default ``thesis``) picks the aerodynamics end to end: the time
+simulation's quasi-steady induction (``Case.induction``: yawed momentum with Glauert's correction,
+or HAWC2's a(C_T) polynomial of Madsen et al. 2020) and, with the matching momentum relation
+(:data:`harpy_jax.aero.unsteady_bem.STEADY_A_CT`, read as ``model.bem.steady_a_ct``: ``a_ct =
+"glauert"`` or ``"hawc2"``), every steady BEM of the experiment: K's C_P at λ, the minimum-pitch
+table at 6 rpm and the decomposition below. JSON ``settings.induction``, ``settings.steady_a_ct``.
+
 JSON: ``{"wind_m_s", "power_W" (aerodynamic), "electrical_power_W", "rotor_speed_rpm",
 "pitch_deg", "thrust_N", "cp", "std_rotor_speed_rpm", "comparison": {...}}``.
 
@@ -36,7 +43,7 @@ it), P_ours / P_ref = (P_BEM(.pwr's Ω, θ) / P_ref) · (P_BEM(our Ω, θ) / P_B
 simulation*: flexibility, tilt and cone, dynamic inflow and stall settled). Likewise the thrust.
 
 Usage: ``python experiments/003_power_curve.py [--json FILE] [--plot FILE] [--duration S]
-[--average S]``
+[--average S] [--induction thesis|hawc2]``
 """
 
 from __future__ import annotations
@@ -57,6 +64,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import harpy_jax as hj  # noqa: E402
+from harpy_jax.aero.unsteady_bem import INDUCTIONS  # noqa: E402
 from harpy_jax.control import FreeRotor, VariableSpeedPitchController  # noqa: E402
 from harpy_jax.sim.case import Case  # noqa: E402
 from harpy_jax.sim.model import initial_state  # noqa: E402
@@ -67,27 +75,36 @@ SHARED = Path(os.environ.get("HARPY_SHARED", REPO.parent / "shared")) / "referen
 RES = SHARED / "DTU_10MW_RWT" / "reference_results"
 
 
-def region2_cp(turbine, tsr, wind=8.0):
-    """C_P of the project's steady BEM (rigid rotor, pitch 0) at tip-speed ratio ``tsr``."""
+def region2_cp(turbine, tsr, wind=8.0, a_ct="glauert"):
+    """C_P of the project's steady BEM (rigid rotor, pitch 0, momentum relation ``a_ct``) at
+    tip-speed ratio ``tsr``."""
     from harpy_jax.aero.steady import steady_state
 
     om = tsr * wind / float(turbine.rotor.tip_radius)
-    return float(steady_state(turbine, wind, om, 0.0).cp)
+    return float(steady_state(turbine, wind, om, 0.0, a_ct=a_ct).cp)
 
 
-def closed_loop(turbine, case, tsr, cp, min_pitch_schedule=True):
-    """Model and operation of ``case`` with the DTU 10 MW controller closing the loop."""
+def closed_loop(turbine, case, tsr, cp=None, min_pitch_schedule=True, min_pitch_winds=None):
+    """``(model, op, cp)``: model and operation of ``case`` with the DTU 10 MW controller closing
+    the loop, and the C_P of its K (``cp``, or the steady BEM's at ``tsr`` when None).
+
+    The controller is designed on the steady BEM with the momentum relation of the time model's
+    induction (``model.bem.steady_a_ct``, :data:`harpy_jax.aero.unsteady_bem.STEADY_A_CT`:
+    ``case.induction`` "thesis" → ``a_ct="glauert"``, "hawc2" → "hawc2"): K's C_P at λ and the
+    minimum-pitch table (at ``min_pitch_winds``, default that of ``with_min_pitch_schedule``)."""
     from harpy_jax.control.tuning import steady_torque
 
     model, op = build(turbine, case)
+    a_ct = model.bem.steady_a_ct
+    cp = region2_cp(turbine, tsr, a_ct=a_ct) if cp is None else cp
     ctrl = VariableSpeedPitchController.from_turbine(turbine, tsr_opt=tsr, cp_opt=cp)
     if min_pitch_schedule:
         # The C_P-optimal pitch of the simulated blade: with the torsion the model twists under load,
         # so the table comes from the steady BEM with the same quasi-static torsion.
         opts = {} if model.torsion is None else {"torsion": model.torsion}
-        ctrl = ctrl.with_min_pitch_schedule(steady_torque(turbine, **opts))
+        ctrl = ctrl.with_min_pitch_schedule(steady_torque(turbine, a_ct=a_ct, **opts), winds=min_pitch_winds)
     op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(turbine, ctrl), is_leaf=lambda x: x is None)
-    return model, op
+    return model, op, cp
 
 
 def read_pwr(path):
@@ -158,10 +175,11 @@ def compare(res, wind):
     return out
 
 
-def decompose(res, turbine, torsion=None):
+def decompose(res, turbine, torsion=None, a_ct="glauert"):
     """Per wind of the .pwr (5–25 m/s): the relative power and thrust differences split into the
     aerodynamic model, the controller's set points and the simulation (module docstring); the
-    steady BEM with ``torsion`` (the simulation's quasi-static torsion) when given."""
+    steady BEM with ``torsion`` (the simulation's quasi-static torsion) when given and the momentum
+    relation ``a_ct`` (that of the simulation's induction, ``model.bem.steady_a_ct``)."""
     from harpy_jax.aero.steady import steady_state, turbine_section_polars
 
     path = RES / "hawcstab2_wetb" / "dtu10mw_v1.pwr"
@@ -169,7 +187,7 @@ def decompose(res, turbine, torsion=None):
         return None
     ref = read_pwr(path)
     sp = turbine_section_polars(turbine)
-    opts = {} if torsion is None else {"torsion": torsion}
+    opts = {"a_ct": a_ct} if torsion is None else {"a_ct": a_ct, "torsion": torsion}
     w = np.asarray(res["wind_m_s"])
     rows = []
     for k, v in enumerate(ref["wind"]):
@@ -243,17 +261,22 @@ def main(argv=None):
                     help="C_P of K (3.99); default: the project's steady BEM at --tsr, 8 m/s, pitch 0")
     ap.add_argument("--no-min-pitch-schedule", action="store_true",
                     help="hold the minimum pitch at 0 deg (no table against the wind speed)")
+    ap.add_argument("--induction", default="thesis", choices=INDUCTIONS,
+                    help="the time simulation's quasi-steady induction (case [aero] induction) AND the "
+                    "momentum relation of the steady BEM that designs the controller and decomposes "
+                    "the difference (STEADY_A_CT: thesis -> a_ct 'glauert', hawc2 -> 'hawc2'); default thesis")
     args = ap.parse_args(argv)
 
     t_start = time.time()
     turbine = hj.load_turbine("dtu_10mw")
     if args.sections:
         turbine = with_sections(turbine, args.sections)
-    case = Case(duration=args.duration, wind_speed=8.0, flexible=not args.rigid, shear_exponent=0.0)
+    case = Case(duration=args.duration, wind_speed=8.0, flexible=not args.rigid, shear_exponent=0.0,
+                induction=args.induction)
     if args.torsion is not None:
         case = case.replace(torsion=args.torsion)
-    cp = region2_cp(turbine, args.tsr) if args.cp is None else args.cp
-    model, op = closed_loop(turbine, case, args.tsr, cp, not args.no_min_pitch_schedule)
+    model, op, cp = closed_loop(turbine, case, args.tsr, args.cp, not args.no_min_pitch_schedule)
+    a_ct = model.bem.steady_a_ct
     ctrl = op.control.controller
     n_steps = case.n_steps
     n_avg = int(round(args.average / case.dt))
@@ -290,12 +313,15 @@ def main(argv=None):
         "all_finite": bool(np.all(m["finite"])),
     }
     res["comparison"] = compare(res, w)
-    res["decomposition"] = decompose(res, turbine, model.torsion)
+    res["decomposition"] = decompose(res, turbine, model.torsion, a_ct)
     res["settings"] = {"duration_s": args.duration, "average_s": args.average, "dt": case.dt,
                        "flexible": not args.rigid, "torsion": bool(model.torsion is not None),
+                       "induction": model.bem.induction, "steady_a_ct": a_ct,
                        "sections": int(turbine.planform.span.shape[0]),
                        "controller": f"VariableSpeedPitchController.from_turbine(tsr_opt={args.tsr}, cp_opt={cp:.5f})"
-                       + ("" if args.no_min_pitch_schedule else ".with_min_pitch_schedule(steady BEM" + (", torsion" if model.torsion is not None else "") + ")"),
+                       + ("" if args.no_min_pitch_schedule else f".with_min_pitch_schedule(steady BEM, a_ct={a_ct!r}"
+                          + (", torsion" if model.torsion is not None else "") + ")"),
+                       "cp_opt": cp, "optimal_mode_gain_Nm_s2": float(ctrl.optimal_mode_gain),
                        "min_pitch_schedule": None if not ctrl.has_min_pitch_schedule else {
                            "wind_m_s": np.asarray(ctrl.min_pitch_wind).tolist(),
                            "pitch_deg": np.degrees(np.asarray(ctrl.min_pitch_table)).tolist()},

@@ -22,7 +22,13 @@ design values) with the speed filter's, the actuator's and half a sample's lags,
 damping −∂Q/∂Ω compensated (scheduled linearly in pitch); torque loop 0.05 Hz / 0.7; constant
 torque above rated; pitch 0–25°, 8 °/s.
 
-Usage: ``python experiments/004_step_wind.py [--json FILE] [--plot FILE] [--step-duration S]``
+``--induction thesis|hawc2`` (default ``thesis``): the time simulation's quasi-steady induction
+(``Case.induction``) and, matching it (:data:`harpy_jax.aero.unsteady_bem.STEADY_A_CT`, read as
+``model.bem.steady_a_ct``), the momentum relation (``a_ct``) of the steady BEM the controller is
+tuned on, as in experiment 003. JSON ``settings.induction``, ``settings.steady_a_ct``.
+
+Usage: ``python experiments/004_step_wind.py [--json FILE] [--plot FILE] [--step-duration S]
+[--induction thesis|hawc2]``
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import curve_fit  # noqa: E402
 
 import harpy_jax as hj  # noqa: E402
+from harpy_jax.aero.unsteady_bem import INDUCTIONS  # noqa: E402
 from harpy_jax.control import FreeRotor, VariableSpeedPitchController  # noqa: E402
 from harpy_jax.sim.case import Case  # noqa: E402
 from harpy_jax.sim.model import Schedule, initial_state  # noqa: E402
@@ -93,6 +100,10 @@ def main(argv=None):
     ap.add_argument("--skip-staircase", action="store_true")
     ap.add_argument("--wake", default="frozen", choices=("frozen", "equilibrium"),
                     help="wake of the derivatives the gain schedule and pitch gains are fitted from")
+    ap.add_argument("--induction", default="thesis", choices=INDUCTIONS,
+                    help="the time simulation's quasi-steady induction AND the momentum relation of the "
+                    "steady BEM the controller is tuned on (STEADY_A_CT: thesis -> a_ct 'glauert', "
+                    "hawc2 -> 'hawc2'); default thesis")
     args = ap.parse_args(argv)
     t_start = time.time()
 
@@ -101,14 +112,15 @@ def main(argv=None):
         turbine = with_sections(turbine, args.sections)
     from harpy_jax.control.tuning import steady_torque
 
-    torque = steady_torque(turbine)
-
     zeta_design, f_design = 0.7, 0.06
     dt = 0.02
+    case = Case(duration=10.0, dt=dt, wind_speed=8.0, flexible=not args.rigid, induction=args.induction)
+    model, op = build(turbine, case)
+    # the steady BEM the controller is tuned on, with the momentum relation of the model's induction
+    a_ct = model.bem.steady_a_ct
+    torque = steady_torque(turbine, a_ct=a_ct)
     ctrl = VariableSpeedPitchController.tuned_for(turbine, torque, pitch_frequency=f_design, pitch_damping=zeta_design,
                                                   dt=dt, wake=args.wake)
-    case = Case(duration=10.0, dt=dt, wind_speed=8.0, flexible=not args.rigid)
-    model, op = build(turbine, case)
     op = eqx.tree_at(lambda o: o.control, op, FreeRotor.from_turbine(turbine, ctrl), is_leaf=lambda x: x is None)
     omega_r = float(turbine.controller.rated_rotor_speed)
     n_g = float(turbine.drivetrain.gearbox_ratio)
@@ -122,8 +134,12 @@ def main(argv=None):
         return {k: out[k] for k in keys}
 
     result = {"settings": {"dt": dt, "flexible": not args.rigid, "sections": int(turbine.planform.span.shape[0]),
+                           "torsion": bool(model.torsion is not None),
+                           "induction": model.bem.induction, "steady_a_ct": a_ct,
                            "design_zeta": zeta_design, "design_f_hz": f_design,
-                           "controller": f"VariableSpeedPitchController.tuned_for(steady BEM, 0.06 Hz, 0.7, dt, wake={args.wake!r})",
+                           "controller": f"VariableSpeedPitchController.tuned_for(steady BEM a_ct={a_ct!r}, 0.06 Hz, 0.7, "
+                           f"dt, wake={args.wake!r})",
+                           "optimal_mode_gain_Nm_s2": float(ctrl.optimal_mode_gain),
                            "pitch_kp": float(ctrl.pitch_kp), "pitch_ki": float(ctrl.pitch_ki),
                            "pitch_kp_aero": float(ctrl.pitch_kp_aero), "pitch_ki_aero": float(ctrl.pitch_ki_aero),
                            "pitch_kp_aero_slope": float(ctrl.pitch_kp_aero_slope),
