@@ -4,13 +4,17 @@
 
     python benchmarks/grad_memory.py [--json FILE] [--duration 600] [--sections 40] [--rigid]
                                      [--checkpoint segments] [--segment 0] [--modes fwd,vg]
-                                     [--no-remat]
+                                     [--no-remat] [--grad-mode reverse|forward] [--params 2]
 
 Each measurement runs in its own child process (so that its peak RSS, ``ru_maxrss``, is its own):
 ``fwd`` evaluates the objective's terms (the reduced channels of one 600 s run, DELs included),
 ``vg`` their value and gradient with respect to the pitch controller's K_P and K_I (the tuning
 engine's value-and-gradient, time loop checkpointed by ``--checkpoint``; each RK4 stage
-recomputed in the backward pass, the plant's ``remat_stages``, unless ``--no-remat``). Both are compiled
+recomputed in the backward pass, the plant's ``remat_stages``, unless ``--no-remat``), by
+``--grad-mode`` (:func:`harpy_jax.tune.gradient.value_and_grad`: "reverse", or "forward" — one jvp
+per parameter, vmapped, nothing stored). ``--params k`` (1–8) differentiates with respect to the
+first k of K_P, K_I, 1/K₁, 1/K₂ (pitch), K_P, K_I (torque), chord scale, twist offset instead (the
+forward-mode / reverse-mode crossover). Both are compiled
 ahead of time (``jit(...).lower(...).compile()``), so ``run_s`` is the run alone and
 ``compile_s`` the compile; peak RSS covers both (XLA's compiler included).
 
@@ -31,6 +35,16 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+# the parameters of --params k (the first k; dotted paths into the Plant)
+PARAMS = ("controller.pitch_kp", "controller.pitch_ki", "controller.inv_k1", "controller.inv_k2",
+          "controller.torque_kp", "controller.torque_ki", "design.chord_scale", "design.twist_offset")
+
+
+def _get(plant, name):
+    obj = plant
+    for part in name.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def child(args):
@@ -44,6 +58,7 @@ def child(args):
     from harpy_jax.sim.simulate import build, with_sections
     from harpy_jax.tune import Plant, evaluate_terms, filter_spec
     from harpy_jax.tune.cases import appendix_d_controller, turbulent_cases
+    from harpy_jax.tune.gradient import value_and_grad
 
     tb = hj.load_turbine("dtu_10mw")
     if args.sections and args.sections != int(tb.planform.span.shape[0]):
@@ -54,7 +69,8 @@ def child(args):
     plant = Plant.make(model, appendix_d_controller(tb), remat_stages=not args.no_remat)
     cases = turbulent_cases(tb, [16.0], [7], duration=args.duration, dt=args.dt, spinup=10.0, ny=16, nz=16,
                             checkpoint=args.checkpoint, segment=args.segment or None)
-    params, static = eqx.partition(plant, filter_spec(plant, lambda p: (p.controller.pitch_kp, p.controller.pitch_ki)))
+    names = PARAMS[:args.params]
+    params, static = eqx.partition(plant, filter_spec(plant, lambda p: tuple(_get(p, n) for n in names)))
 
     def terms(p, c):
         return evaluate_terms(eqx.combine(p, static), c)
@@ -63,7 +79,7 @@ def child(args):
         t = terms(p, c)
         return t["root_My_DEL_Nm"] / 1e6 + t["tower_fa_DEL_Nm"] / 1e7 + 100.0 * t["speed_penalty"]
 
-    fn = jax.jit(terms) if args.child == "fwd" else jax.jit(jax.value_and_grad(scalar))
+    fn = jax.jit(terms) if args.child == "fwd" else jax.jit(value_and_grad(scalar, args.grad_mode))
     t0 = time.perf_counter()
     compiled = fn.lower(params, cases).compile()
     compile_s = time.perf_counter() - t0
@@ -75,6 +91,8 @@ def child(args):
     res = {"mode": args.child, "compile_s": compile_s, "run_s": run_s, "peak_rss_MiB": rss,
            "finite": all(map(lambda v: v == v and abs(v) != float("inf"), leaves)),
            "n_steps": cases.n_steps, "checkpoint": args.checkpoint, "values": leaves}
+    if args.child == "vg":
+        res.update(grad_mode=args.grad_mode, params=list(names))
     print("RESULT " + json.dumps(res), flush=True)
 
 
@@ -89,6 +107,10 @@ def main(argv=None):
     p.add_argument("--segment", type=int, default=0)
     p.add_argument("--modes", default="fwd,vg")
     p.add_argument("--no-remat", action="store_true", help="store the RK4 stages' intermediates (remat_stages=False)")
+    p.add_argument("--grad-mode", default="reverse", choices=("reverse", "forward"),
+                   help="value and gradient by reverse mode or by forward mode (harpy_jax.tune.gradient)")
+    p.add_argument("--params", type=int, default=2, choices=range(1, len(PARAMS) + 1),
+                   help="differentiate w.r.t. the first k of PARAMS (default 2: pitch K_P, K_I)")
     p.add_argument("--child", default=None, choices=("fwd", "vg"))
     args = p.parse_args(argv)
     if args.child:
@@ -97,7 +119,8 @@ def main(argv=None):
     results = {}
     for mode in args.modes.split(","):
         cmd = [sys.executable, __file__, "--child", mode, "--duration", str(args.duration), "--dt", str(args.dt),
-               "--sections", str(args.sections), "--checkpoint", args.checkpoint, "--segment", str(args.segment)]
+               "--sections", str(args.sections), "--checkpoint", args.checkpoint, "--segment", str(args.segment),
+               "--grad-mode", args.grad_mode, "--params", str(args.params)]
         if args.rigid:
             cmd.append("--rigid")
         if args.no_remat:
@@ -120,7 +143,8 @@ def main(argv=None):
     results["config"] = {"duration_s": args.duration, "dt": args.dt, "sections": args.sections,
                          "flexible": not args.rigid, "closed_loop": True, "turbulent": True,
                          "checkpoint": args.checkpoint, "segment": args.segment or "sqrt(n)",
-                         "remat_stages": not args.no_remat,
+                         "remat_stages": not args.no_remat, "grad_mode": args.grad_mode,
+                         "params": list(PARAMS[:args.params]),
                          "load_avg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     print(json.dumps({k: v for k, v in results.items() if k not in ("fwd", "vg")}, indent=1))
     if args.json:

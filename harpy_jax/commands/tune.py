@@ -6,6 +6,8 @@ from __future__ import annotations
 def add_arguments(p):
     p.add_argument("config", help="TUNE.toml (see harpy_jax.tune.config)")
     p.add_argument("--out", default=None, help="output folder (overrides the file's 'out')")
+    p.add_argument("--gradient", default=None, choices=("auto", "forward", "reverse"),
+                   help="gradient mode (overrides the file's [optimizer] gradient)")
 
 
 def run(args) -> int:
@@ -14,6 +16,8 @@ def run(args) -> int:
     cfg = read_tune_config(args.config)
     if args.out:
         cfg.out = args.out
+    if args.gradient:
+        cfg.gradient = args.gradient
     res = run_config(cfg)
     print(f"tuned parameters: {res['params']}")
     if "heldout_objective_tuned" in res:

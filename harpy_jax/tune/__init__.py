@@ -3,6 +3,8 @@
 * :mod:`~harpy_jax.tune.plant` — :class:`Plant` (model, controller, design factors), filter specs,
   :func:`realise`.
 * :mod:`~harpy_jax.tune.loop` — the simulator's step in the tuning interface and the checkpointed time loop.
+* :mod:`~harpy_jax.tune.gradient` — value and gradient by reverse or forward mode (``"auto"``:
+  forward for a few scalar parameters).
 * :mod:`~harpy_jax.tune.objective` — :class:`Cases`, the terms, :class:`ObjectiveSpec`,
   :func:`make_objective` (``objective(params, static, cases)``), :func:`pool_terms` (a set's terms
   from its cases' own).
@@ -13,6 +15,7 @@
   ``harpy tune TUNE.toml``.
 """
 
+from .gradient import GRADIENT_MODES, resolve_mode
 from .loop import CHECKPOINTS, LoopState, free_rotor_step, prescribed_step, run_reduced
 from .objective import (
     TERMS,
@@ -27,7 +30,7 @@ from .objective import (
 from .plant import Design, Plant, design_turbine, filter_spec, realise
 
 __all__ = [
-    "CHECKPOINTS", "Cases", "Constraint", "Design", "LoopState", "ObjectiveSpec", "Plant", "TERMS",
+    "CHECKPOINTS", "GRADIENT_MODES", "Cases", "Constraint", "Design", "LoopState", "ObjectiveSpec", "Plant", "TERMS",
     "design_turbine", "free_rotor_step", "evaluate_terms", "filter_spec", "make_objective",
-    "pool_terms", "prescribed_step", "realise", "run_reduced", "simulate_cases",
+    "pool_terms", "prescribed_step", "realise", "resolve_mode", "run_reduced", "simulate_cases",
 ]

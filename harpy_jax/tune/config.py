@@ -43,6 +43,8 @@ A TUNE.toml (every key optional; SI, angles in radians)::
     average = 0.0                  # EMA decay of the iterates (0: none)
     optimizer = "adam"             # or "sgd"
     result = "best"                # the best iterate by the full training objective, or "last"
+    gradient = "auto"              # or "forward" | "reverse": value and gradient by forward mode (a few
+                                   # parameters) or reverse mode; auto: forward for <= 8 scalars
 
 Wrong keys, types and values raise :class:`harpy_jax.InputError` naming the file and field.
 """
@@ -63,7 +65,7 @@ _KEYS = {
     "params": {"names"},
     "objective": {"weights", "normalise", "method", "rho", "constraints"},
     "optimizer": {"iterations", "batch", "learning_rate", "bounds", "seed", "parametrisation", "schedule", "final_lr",
-                  "variance_reduction", "average", "optimizer", "result"},
+                  "variance_reduction", "average", "optimizer", "result", "gradient"},
 }
 
 
@@ -105,6 +107,7 @@ class TuneConfig:
     average: float = 0.0
     optimizer: str = "adam"
     result: str = "best"
+    gradient: str = "auto"
 
 
 def _num(path, key, v, *, integer=False, positive=False):
@@ -211,11 +214,12 @@ def read_tune_config(path) -> TuneConfig:
         cfg.batch = int(_num(path, "optimizer.batch", op["batch"], integer=True, positive=True))
     if "seed" in op:
         cfg.seed = int(_num(path, "optimizer.seed", op["seed"], integer=True))
+    from .gradient import GRADIENT_MODES
     from .optimize import OPTIMIZERS, PARAMETRISATIONS, RESULTS, SCHEDULES
 
     for k, allowed in (("parametrisation", PARAMETRISATIONS), ("schedule", SCHEDULES),
                        ("variance_reduction", ("none", "sag", "saga")), ("optimizer", OPTIMIZERS),
-                       ("result", RESULTS)):
+                       ("result", RESULTS), ("gradient", GRADIENT_MODES)):
         if k in op:
             if op[k] not in allowed:
                 raise InputError(path, f"optimizer.{k}", f"one of {allowed}", op[k])
@@ -291,14 +295,14 @@ def run_config(cfg: TuneConfig, *, progress=print) -> dict:
                seed=cfg.seed, eval_every=max(1, cfg.iterations // 4), parametrisation=cfg.parametrisation,
                schedule=cfg.schedule, final_lr=cfg.final_lr, log=out / "log.jsonl",
                variance_reduction=None if cfg.variance_reduction == "none" else cfg.variance_reduction,
-               average=cfg.average, optimizer=cfg.optimizer, result=cfg.result,
+               average=cfg.average, optimizer=cfg.optimizer, result=cfg.result, gradient=cfg.gradient,
                callback=lambda e: progress(f"  iteration {e['iteration']:3d}: objective {e['objective']:.6g}"))
     plot_convergence(res.history, out / "convergence.png", title=cfg.name, evaluations=res.evaluations)
     result = {
         "name": cfg.name, "params": {n: float(v) for n, v in zip(cfg.params, where(res.plant))},
         "start_params": {n: float(v) for n, v in zip(cfg.params, where(plant))},
         "training_start_terms": base, "evaluations": res.evaluations, "simulations": res.n_simulations,
-        "monitor_simulations": res.n_monitor_simulations,
+        "monitor_simulations": res.n_monitor_simulations, "gradient": res.gradient,
         "heldout_start": res.heldout_start, "heldout_tuned": res.heldout_best,
     }
     if held is not None:

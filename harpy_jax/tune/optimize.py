@@ -59,6 +59,7 @@ import numpy as np
 import optax
 
 from .._errors import InputError
+from .gradient import resolve_mode, value_and_grad
 from .objective import TERMS, Cases, ObjectiveSpec, evaluate_terms, make_objective, pool_terms
 from .plant import Plant, filter_spec
 
@@ -89,6 +90,8 @@ class TuneResult:
         n_monitor_simulations: simulations of the full-training-set monitor (values only; minibatch).
         heldout_start, heldout_best: terms on the held-out cases (None without them; their
             2 × held-out simulations are in neither count).
+        gradient: the gradient mode :func:`tune` used ("reverse" or "forward"; None from
+            :func:`descend`).
     """
 
     plant: Plant | None
@@ -99,6 +102,7 @@ class TuneResult:
     n_monitor_simulations: int = 0
     heldout_start: dict | None = None
     heldout_best: dict | None = None
+    gradient: str | None = None
 
 
 def to_host(tree):
@@ -144,10 +148,14 @@ def _case_loss_fn(x, ref_tree, log_p, spec, static, cases, i, table, mask, lam):
 
 
 # module-level, so that repeated :func:`tune` calls on the same plant, spec and batch size (with
-# other rates, schedules or parametrisation) reuse the compiled simulation
+# other rates, schedules or parametrisation) reuse the compiled simulation; one per gradient mode
+# (:mod:`~harpy_jax.tune.gradient`)
 _loss = eqx.filter_jit(_loss_fn)
-_value_and_grad = eqx.filter_jit(jax.value_and_grad(_loss_fn, has_aux=True))
-_case_value_and_grad = eqx.filter_jit(jax.value_and_grad(_case_loss_fn, has_aux=True))
+_VALUE_AND_GRAD = {m: eqx.filter_jit(value_and_grad(_loss_fn, m, has_aux=True)) for m in ("reverse", "forward")}
+_CASE_VALUE_AND_GRAD = {m: eqx.filter_jit(value_and_grad(_case_loss_fn, m, has_aux=True))
+                        for m in ("reverse", "forward")}
+_value_and_grad = _VALUE_AND_GRAD["reverse"]
+_case_value_and_grad = _CASE_VALUE_AND_GRAD["reverse"]
 
 
 PARAMETRISATIONS = ("relative", "log")
@@ -346,29 +354,33 @@ def tune(plant: Plant, where, spec: ObjectiveSpec, train: Cases, *, heldout: Cas
          bounds: dict | None = None, label_fn=default_label, seed: int = 0, eval_every: int = 0,
          parametrisation: str = "relative", schedule: str = "constant", final_lr: float = 0.1,
          log: str | Path | None = None, callback=None, variance_reduction: str | None = None,
-         average: float = 0.0, optimizer: str = "adam", result: str = "best") -> TuneResult:
+         average: float = 0.0, optimizer: str = "adam", result: str = "best",
+         gradient: str = "reverse") -> TuneResult:
     """Tune the leaves ``where(plant)`` picks (module docstring; the loop is :func:`descend`).
     ``learning_rates`` and ``bounds`` map labels to the optimiser's rate and to relative (lo, hi);
     defaults 0.05 and (0.2, 5); ``final_lr``: the decayed schedules' last rate over the first;
     ``variance_reduction``: None, "sag" or "saga" (one case per iteration, a table of the per-case
     terms and contributions); ``average``: EMA decay of the iterates (0: none); ``optimizer``:
     "adam" or "sgd"; ``result``: "best" (by the full training objective) or "last" (the last
-    iterate)."""
+    iterate); ``gradient``: "reverse", "forward" or "auto" (:mod:`~harpy_jax.tune.gradient`:
+    forward mode for at most ``FORWARD_MAX_PARAMS`` scalar parameters; the values and gradients
+    are the same to rounding). The mode used is :attr:`TuneResult.gradient`."""
     params0, static = eqx.partition(plant, filter_spec(plant, where))
     key = _ByIdentity(spec)
+    mode = resolve_mode(gradient, params0, "tune", "gradient")
+    vg_fn, case_vg_fn = _VALUE_AND_GRAD[mode], _CASE_VALUE_AND_GRAD[mode]
 
     def vg(x, ref, log_flag, idx, lam):
         if idx is None:
-            return _value_and_grad(x, ref, log_flag, key, static, train, lam)
+            return vg_fn(x, ref, log_flag, key, static, train, lam)
         # a minibatch stands for the training set: its energy × n_train / batch (objective.EXTENSIVE)
-        return _value_and_grad(x, ref, log_flag, key, static, train.take(idx), lam,
-                               jnp.asarray(train.n_cases / len(idx)))
+        return vg_fn(x, ref, log_flag, key, static, train.take(idx), lam, jnp.asarray(train.n_cases / len(idx)))
 
     def value(x, ref, log_flag, lam):
         return _loss(x, ref, log_flag, key, static, train, lam)
 
     def case_vg(x, ref, log_flag, i, table, mask, lam):
-        return _case_value_and_grad(x, ref, log_flag, key, static, train, i, table, mask, lam)
+        return case_vg_fn(x, ref, log_flag, key, static, train, i, table, mask, lam)
 
     res = descend(params0, vg, train.n_cases, value=value, iterations=iterations, batch=batch,
                   variance_reduction=variance_reduction, case_value_and_grad=case_vg,
@@ -378,6 +390,7 @@ def tune(plant: Plant, where, spec: ObjectiveSpec, train: Cases, *, heldout: Cas
                   multipliers=spec.initial_multipliers(), update_multipliers=spec.update_multipliers, log=log,
                   callback=callback)
     res.plant = eqx.combine(res.params, static)
+    res.gradient = mode
     if heldout is not None:
         ev = eqx.filter_jit(evaluate_terms)
         res.heldout_start = to_host(ev(plant, heldout))
