@@ -5,6 +5,7 @@
     python benchmarks/grad_memory.py [--json FILE] [--duration 600] [--sections 40] [--rigid]
                                      [--checkpoint segments] [--segment 0] [--modes fwd,vg]
                                      [--no-remat] [--grad-mode reverse|forward] [--params 2]
+                                     [--crossover 1,2,4,8]
 
 Each measurement runs in its own child process (so that its peak RSS, ``ru_maxrss``, is its own):
 ``fwd`` evaluates the objective's terms (the reduced channels of one 600 s run, DELs included),
@@ -14,7 +15,8 @@ recomputed in the backward pass, the plant's ``remat_stages``, unless ``--no-rem
 ``--grad-mode`` (:func:`harpy_jax.tune.gradient.value_and_grad`: "reverse", or "forward" — one jvp
 per parameter, vmapped, nothing stored). ``--params k`` (1–8) differentiates with respect to the
 first k of K_P, K_I, 1/K₁, 1/K₂ (pitch), K_P, K_I (torque), chord scale, twist offset instead (the
-forward-mode / reverse-mode crossover). Both are compiled
+forward-mode / reverse-mode crossover; ``--crossover 1,2,4,8`` runs the forward, reverse mode on
+the largest k and forward mode on each k, and reports each run over the forward). Both are compiled
 ahead of time (``jit(...).lower(...).compile()``), so ``run_s`` is the run alone and
 ``compile_s`` the compile; peak RSS covers both (XLA's compiler included).
 
@@ -111,16 +113,25 @@ def main(argv=None):
                    help="value and gradient by reverse mode or by forward mode (harpy_jax.tune.gradient)")
     p.add_argument("--params", type=int, default=2, choices=range(1, len(PARAMS) + 1),
                    help="differentiate w.r.t. the first k of PARAMS (default 2: pitch K_P, K_I)")
+    p.add_argument("--crossover", default=None,
+                   help="k1,k2,...: the forward, reverse mode on max(k) parameters and forward mode on each k")
     p.add_argument("--child", default=None, choices=("fwd", "vg"))
     args = p.parse_args(argv)
     if args.child:
         child(args)
         return 0
     results = {}
-    for mode in args.modes.split(","):
+    # (key, child, grad mode, params): the forward and value-and-gradient, or the crossover's runs
+    if args.crossover:
+        ks = [int(k) for k in args.crossover.split(",")]
+        runs = [("fwd", "fwd", args.grad_mode, args.params), ("vg_reverse", "vg", "reverse", max(ks))]
+        runs += [(f"vg_forward_k{k}", "vg", "forward", k) for k in ks]
+    else:
+        runs = [(m, m, args.grad_mode, args.params) for m in args.modes.split(",")]
+    for key, mode, grad_mode, n_params in runs:
         cmd = [sys.executable, __file__, "--child", mode, "--duration", str(args.duration), "--dt", str(args.dt),
                "--sections", str(args.sections), "--checkpoint", args.checkpoint, "--segment", str(args.segment),
-               "--grad-mode", args.grad_mode, "--params", str(args.params)]
+               "--grad-mode", grad_mode, "--params", str(n_params)]
         if args.rigid:
             cmd.append("--rigid")
         if args.no_remat:
@@ -130,23 +141,28 @@ def main(argv=None):
         line = [s for s in proc.stdout.splitlines() if s.startswith("RESULT ")]
         if proc.returncode or not line:
             print(proc.stdout[-3000:], proc.stderr[-3000:], file=sys.stderr)
-            results[mode] = {"error": f"exit {proc.returncode}"}
+            results[key] = {"error": f"exit {proc.returncode}"}
             continue
-        results[mode] = json.loads(line[0][7:])
-        results[mode]["process_wall_s"] = time.perf_counter() - t0
-        print(mode, {k: v for k, v in results[mode].items() if k != "values"}, flush=True)
-    if "fwd" in results and "vg" in results and "run_s" in results["fwd"] and "run_s" in results["vg"]:
-        results["vg_over_fwd"] = results["vg"]["run_s"] / results["fwd"]["run_s"]
+        results[key] = json.loads(line[0][7:])
+        results[key]["process_wall_s"] = time.perf_counter() - t0
+        print(key, {k: v for k, v in results[key].items() if k != "values"}, flush=True)
+    fwd_s = results.get("fwd", {}).get("run_s")
+    if fwd_s and "run_s" in results.get("vg", {}):
+        results["vg_over_fwd"] = results["vg"]["run_s"] / fwd_s
         results["vg_peak_rss_GB"] = results["vg"]["peak_rss_MiB"] / 1024.0
         results["within_4GB"] = results["vg_peak_rss_GB"] <= 4.0
         results["within_5x"] = results["vg_over_fwd"] <= 5.0
+    if fwd_s and args.crossover:
+        results["crossover"] = {k: {"over_fwd": r["run_s"] / fwd_s, "compile_s": r["compile_s"],
+                                    "peak_rss_GB": r["peak_rss_MiB"] / 1024.0, "params": len(r["params"])}
+                                for k, r in results.items() if k.startswith("vg_") and "run_s" in r}
     results["config"] = {"duration_s": args.duration, "dt": args.dt, "sections": args.sections,
                          "flexible": not args.rigid, "closed_loop": True, "turbulent": True,
                          "checkpoint": args.checkpoint, "segment": args.segment or "sqrt(n)",
                          "remat_stages": not args.no_remat, "grad_mode": args.grad_mode,
-                         "params": list(PARAMS[:args.params]),
+                         "params": list(PARAMS[:args.params]), "crossover": args.crossover,
                          "load_avg_1min": os.getloadavg()[0], "cpu_count": os.cpu_count()}
-    print(json.dumps({k: v for k, v in results.items() if k not in ("fwd", "vg")}, indent=1))
+    print(json.dumps({k: v for k, v in results.items() if k != "fwd" and not k.startswith("vg")}, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
     return 0

@@ -4,7 +4,7 @@
         [--iters 60] [--batch 1] [--lr 0.2] [--param log] [--schedule cosine] [--final-lr 0.1]
         [--eval-every 2] [--vr none|sag|saga] [--average 0] [--optimizer adam|sgd] [--nm-step 0 0.3]
         [--nm-budget 168] [--nm-cache FILE] [--result last|best] [--sections 9] [--rigid] [--train 8]
-        [--heldout 8] [--scan RESULT_JSON]
+        [--heldout 8] [--scan RESULT_JSON] [--gradient auto|forward|reverse]
 
 The DTU 10 MW in turbulent wind (Mann boxes, IEC class B, I_ref = 0.14, shear 0.2) at mean wind
 speeds 14, 16 and 18 m/s (seed i at speeds[i mod 3]), ``--train`` training seeds and ``--heldout``
@@ -24,7 +24,9 @@ Gradient method (:func:`harpy_jax.tune.optimize.tune`): adam on log(p / p₀) (`
 step is a factor, so 1/K₁ × 0.3 takes as few steps as K_P × 1.7), its rate ``--lr`` decayed by a
 cosine to ``--final-lr`` × ``--lr``, ``--batch`` training seeds drawn per iteration (default 1: 8 ×
 the steps of the full batch for the same simulations; the batch's energy scaled to the training
-set's), ``--iters`` iterations. The deterministic objective on all training seeds is a *monitor*
+set's), ``--iters`` iterations; each value-and-gradient by ``--gradient`` (default "auto": forward
+mode for the 4 gains, :mod:`harpy_jax.tune.gradient`; the same values and gradients as reverse mode
+to rounding, at about half the time and a third of the compile). The deterministic objective on all training seeds is a *monitor*
 (values only, every ``--eval-every`` iterations and at the last): it tells when the method reached
 the Nelder–Mead best, but the method does not use it, and its simulations are counted apart
 (``*_with_monitor``). The result (``--result``) is the last iterate (default: the method's own, at
@@ -95,6 +97,7 @@ import harpy_jax as hj  # noqa: E402
 from harpy_jax.sim.simulate import build, with_sections  # noqa: E402
 from harpy_jax.tune import Constraint, ObjectiveSpec, Plant, evaluate_terms, filter_spec  # noqa: E402
 from harpy_jax.tune.cases import appendix_d_controller, turbulent_cases  # noqa: E402
+from harpy_jax.tune.gradient import GRADIENT_MODES  # noqa: E402
 from harpy_jax.tune.optimize import PARAMETRISATIONS, RESULTS, SCHEDULES, _leaf_names, to_host, tune  # noqa: E402
 
 SPEEDS = (14.0, 16.0, 18.0)
@@ -154,6 +157,8 @@ def main(argv=None):
                     help="a result JSON: only scan the training objective from its tuned to its gradient-free "
                          "parameters (log-line, t = 0, 0.2, ..., 1) and +-2 %% around the latter, to --json")
     ap.add_argument("--log", default=None, help="JSON-lines log of the gradient method")
+    ap.add_argument("--gradient", choices=GRADIENT_MODES, default="auto",
+                    help="value and gradient by forward or reverse mode (auto: forward for <= 8 parameters)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -221,7 +226,7 @@ def main(argv=None):
                parametrisation=args.param, schedule=args.schedule, final_lr=args.final_lr,
                eval_every=args.eval_every, log=args.log, callback=show,
                variance_reduction=None if args.vr == "none" else args.vr, average=args.average,
-               optimizer=args.optimizer, result=args.result)
+               optimizer=args.optimizer, result=args.result, gradient=args.gradient)
     grad_wall = time.perf_counter() - t0
     # (method simulations, method + monitor simulations, full training objective) at the iterates
     # whose full objective is known (every one with the full batch, the monitored ones otherwise)
@@ -348,7 +353,7 @@ def main(argv=None):
         "box_points": [args.ny, args.ny], "iterations": args.iters, "batch": batch, "lr": args.lr,
         "parametrisation": args.param, "schedule": args.schedule, "final_lr": args.final_lr,
         "eval_every": args.eval_every, "variance_reduction": args.vr, "average": args.average,
-        "optimizer": args.optimizer, "result": args.result, "nm_initial_steps": args.nm_step,
+        "optimizer": args.optimizer, "result": args.result, "gradient": res.gradient, "nm_initial_steps": args.nm_step,
         "nm_target_step": nm_run["step"],
         "nm_cached": cached is not None,
         "tuned": list(NAMES),

@@ -479,3 +479,112 @@ def test_case_contributions_sum_to_the_full_gradient(tiny):
     for a, b in zip(jax.tree_util.tree_leaves(total), jax.tree_util.tree_leaves(g_full)):
         assert float(a) == pytest.approx(float(b), rel=1e-8)
         assert abs(float(b)) > 0
+
+
+# -- gradient modes (harpy_jax.tune.gradient): forward mode against reverse mode and central differences --
+def test_forward_mode_handles_array_leaves_and_equals_reverse():
+    """Forward mode on a pytree of a scalar and arrays (ravel_pytree, basis tangents) against
+    reverse mode and the closed-form gradient of f = Σ a² b + c · sin(a₀) (aux passed through)."""
+    from harpy_jax.tune.gradient import value_and_grad
+
+    def f(p, w):
+        val = jnp.sum(p["a"] ** 2) * p["b"] + jnp.sum(p["c"]) * jnp.sin(p["a"][0]) * w
+        return val, {"half": 0.5 * val}
+
+    p = {"a": jnp.asarray([0.3, -1.2, 2.0]), "b": jnp.asarray(1.7), "c": jnp.asarray([[0.5, 1.5]])}
+    (vf, af), gf = jax.jit(value_and_grad(f, "forward", has_aux=True))(p, 2.0)
+    (vr, _), gr = jax.jit(value_and_grad(f, "reverse", has_aux=True))(p, 2.0)
+    a, b, c = np.asarray(p["a"]), 1.7, np.asarray(p["c"])
+    exact = {"a": 2 * a * b + np.array([c.sum() * math.cos(a[0]) * 2.0, 0.0, 0.0]),
+             "b": np.sum(a**2), "c": np.full((1, 2), math.sin(a[0]) * 2.0)}
+    assert float(vf) == pytest.approx(float(vr), rel=1e-15) and float(af["half"]) == pytest.approx(0.5 * float(vr))
+    for k in exact:
+        assert np.shape(gf[k]) == np.shape(p[k])
+        np.testing.assert_allclose(np.asarray(gf[k]), exact[k], rtol=1e-13)
+        np.testing.assert_allclose(np.asarray(gf[k]), np.asarray(gr[k]), rtol=1e-13)
+
+
+def test_pooled_del_derivative_forward_mode_and_vmap_of_it():
+    """The DEL's host rainflow callback under jvp (vmapped tangents) and under vmap of that (a
+    batch of parameters: the callback's batched input, vmap_method): the same derivatives as
+    reverse mode, cycles held fixed; and against central differences (cycles unchanged by ±h)."""
+    from harpy_jax.tune.gradient import value_and_grad
+
+    rng = np.random.default_rng(5)
+    base = jnp.asarray(np.cumsum(rng.normal(size=(2, 200)), axis=1))
+    t = jnp.linspace(0.0, 1.0, 200)
+
+    def f(th):  # a signal that moves with three parameters, the turning points kept
+        sig = th[0] * base + th[1] * jnp.sin(3.0 * t)[None, :] + th[2] * base**2 / 10.0
+        return del_1hz_pooled(sig, 10.0, 0.1) + del_1hz_pooled(sig, 4.0, 0.1)
+
+    th = jnp.asarray([1.0, 0.3, 0.05])
+    vf, gf = jax.jit(value_and_grad(f, "forward"))(th)
+    vr, gr = jax.jit(value_and_grad(f, "reverse"))(th)
+    assert float(vf) == pytest.approx(float(vr), rel=1e-14)
+    np.testing.assert_allclose(np.asarray(gf), np.asarray(gr), rtol=1e-12)
+    h = 1e-6
+    fd = [(float(f(th.at[i].add(h))) - float(f(th.at[i].add(-h)))) / (2 * h) for i in range(3)]
+    np.testing.assert_allclose(np.asarray(gf), fd, rtol=1e-4)
+    batch = jnp.stack([th, th * 1.1])
+    vb, gb = jax.jit(jax.vmap(value_and_grad(f, "forward")))(batch)
+    vrb, grb = jax.jit(jax.vmap(value_and_grad(f, "reverse")))(batch)
+    np.testing.assert_allclose(np.asarray(gb), np.asarray(grb), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(gb[0]), np.asarray(gf), rtol=1e-12)
+    assert np.all(np.isfinite(np.asarray(gb)))
+
+
+def test_gradient_mode_auto_threshold_and_bad_value(tmp_path):
+    from harpy_jax.tune.config import read_tune_config
+    from harpy_jax.tune.gradient import FORWARD_MAX_PARAMS, resolve_mode
+
+    assert resolve_mode("auto", (jnp.zeros(()), jnp.zeros((FORWARD_MAX_PARAMS - 1,)))) == "forward"
+    assert resolve_mode("auto", {"chord": jnp.zeros((FORWARD_MAX_PARAMS + 1,))}) == "reverse"
+    assert resolve_mode("reverse", jnp.zeros(())) == "reverse"
+    with pytest.raises(hj.InputError, match="gradient"):
+        resolve_mode("backward", jnp.zeros(()))
+    p = tmp_path / "t.toml"
+    p.write_text('[optimizer]\ngradient = "backward"\n')
+    with pytest.raises(hj.InputError, match=r"t\.toml: field 'optimizer\.gradient'"):
+        read_tune_config(p)
+    p.write_text('[optimizer]\ngradient = "forward"\n')
+    assert read_tune_config(p).gradient == "forward"
+    assert read_tune_config(tmp_path / "t.toml").gradient == "forward"
+    p.write_text('name = "x"\n')
+    assert read_tune_config(p).gradient == "auto"
+
+
+@pytest.mark.slow
+def test_forward_equals_reverse_and_central_difference_closed_loop_turbulent(tiny):
+    """(160 s on the loaded 2-core machine: three compilations of the closed loop.) The tuning engine's value and gradient (optimize._VALUE_AND_GRAD) of a closed-loop turbulent
+    objective (DELs through the host rainflow, speed penalty, smooth maximum, an active energy
+    constraint) by forward mode and by reverse mode: equal to 1e-10; both against the central
+    difference of the objective (h = 1e-5 relative, 1e-4 relative)."""
+    from harpy_jax.tune.cases import turbulent_cases
+    from harpy_jax.tune.optimize import _VALUE_AND_GRAD, _ByIdentity, _loss
+
+    tb, model = tiny
+    plant = Plant.make(model, appendix_d_controller(tb))
+    cases = turbulent_cases(tb, [16.0], [3], duration=1.0, dt=0.05, spinup=0.2, ny=4, nz=4, segment=5)
+    spec = ObjectiveSpec(weights={"root_My_DEL_Nm": 1.0, "tower_fa_DEL_Nm": 1.0, "speed_penalty": 1.0,
+                                  "max_rotor_speed_rpm": 1.0},
+                         scales={"root_My_DEL_Nm": 1e6, "tower_fa_DEL_Nm": 1e6, "speed_penalty": 1e-4,
+                                 "max_rotor_speed_rpm": 10.0},
+                         constraints=(Constraint("energy_J", 1e9, "ge"),), rho=10.0)
+    params, static = eqx.partition(plant, filter_spec(plant, lambda p: (p.controller.pitch_kp, p.controller.pitch_ki)))
+    x = jax.tree_util.tree_map(lambda v: jnp.asarray(1.0), params)
+    args = (params, jnp.asarray(False), _ByIdentity(spec), static, cases, spec.initial_multipliers())
+    (vf, auxf), gf = _VALUE_AND_GRAD["forward"](x, *args)
+    (vr, _), gr = _VALUE_AND_GRAD["reverse"](x, *args)
+    assert float(auxf["parts"]["constraint:energy_J"]) > 0
+    assert float(vf) == pytest.approx(float(vr), rel=1e-13)
+    gf, gr = (np.asarray(jax.tree_util.tree_leaves(g), float) for g in (gf, gr))
+    np.testing.assert_allclose(gf, gr, rtol=1e-10)
+    assert np.all(np.isfinite(gf)) and np.all(np.abs(gf) > 0)
+    h = 1e-5
+    leaves, treedef = jax.tree_util.tree_flatten(x)
+    for i in range(len(leaves)):
+        shifted = lambda s: jax.tree_util.tree_unflatten(  # noqa: E731
+            treedef, [v + s if j == i else v for j, v in enumerate(leaves)])
+        fd = (float(_loss(shifted(h), *args)[0]) - float(_loss(shifted(-h), *args)[0])) / (2 * h)
+        assert gf[i] == pytest.approx(fd, rel=1e-4)

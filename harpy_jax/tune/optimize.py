@@ -355,7 +355,7 @@ def tune(plant: Plant, where, spec: ObjectiveSpec, train: Cases, *, heldout: Cas
          parametrisation: str = "relative", schedule: str = "constant", final_lr: float = 0.1,
          log: str | Path | None = None, callback=None, variance_reduction: str | None = None,
          average: float = 0.0, optimizer: str = "adam", result: str = "best",
-         gradient: str = "reverse") -> TuneResult:
+         gradient: str = "auto") -> TuneResult:
     """Tune the leaves ``where(plant)`` picks (module docstring; the loop is :func:`descend`).
     ``learning_rates`` and ``bounds`` map labels to the optimiser's rate and to relative (lo, hi);
     defaults 0.05 and (0.2, 5); ``final_lr``: the decayed schedules' last rate over the first;
