@@ -28,10 +28,12 @@ from jax.flatten_util import ravel_pytree
 from .._errors import InputError
 
 GRADIENT_MODES = ("auto", "reverse", "forward")
-# "auto" takes forward mode up to this many scalar parameters. Measured crossover
-# (benchmarks/grad_memory.py --crossover, benchmarks/results/README.md, grad_memory): forward
-# mode's run time grows by ≈ 0.35 forwards per direction, reverse mode costs ≈ 6 forwards.
-FORWARD_MAX_PARAMS = 8
+# "auto" takes forward mode up to this many scalar parameters. Measured (benchmarks/grad_memory.py
+# --duration 60 --crossover 1,2,4,8, the 40-section flexible closed loop, shared machine; see
+# benchmarks/results/README.md, grad_memory): value and gradient / forward = 3.4, 5.0, 5.2, 9.2 ×
+# for k = 1, 2, 4, 8 directions against 5.9 × for reverse mode (8 parameters; 6.8 × with 2 at
+# 600 s); forward mode's memory stays ≈ the forward's (1.9–2.3 GB against reverse's 4.8 GB).
+FORWARD_MAX_PARAMS = 4
 
 
 def n_scalars(params) -> int:
