@@ -24,9 +24,10 @@ Gradient method (:func:`harpy_jax.tune.optimize.tune`): adam on log(p / p₀) (`
 step is a factor, so 1/K₁ × 0.3 takes as few steps as K_P × 1.7), its rate ``--lr`` decayed by a
 cosine to ``--final-lr`` × ``--lr``, ``--batch`` training seeds drawn per iteration (default 1: 8 ×
 the steps of the full batch for the same simulations; the batch's energy scaled to the training
-set's), ``--iters`` iterations; each value-and-gradient by ``--gradient`` (default "auto": forward
-mode for the 4 gains, :mod:`harpy_jax.tune.gradient`; the same values and gradients as reverse mode
-to rounding, in less time, compile time and memory at 4 parameters: benchmarks/results/README.md). The deterministic objective on all training seeds is a *monitor*
+set's), ``--iters`` iterations; each value-and-gradient by ``--gradient`` (:mod:`harpy_jax.tune.gradient`; default "auto",
+which is reverse mode for the 4 gains: forward mode gives the same values and gradients to 1e-12
+but took 1.0–1.14 s per value and gradient against reverse mode's 0.75 s on this scaled case,
+experiments/results/README.md). The deterministic objective on all training seeds is a *monitor*
 (values only, every ``--eval-every`` iterations and at the last): it tells when the method reached
 the Nelder–Mead best, but the method does not use it, and its simulations are counted apart
 (``*_with_monitor``). The result (``--result``) is the last iterate (default: the method's own, at
@@ -158,7 +159,7 @@ def main(argv=None):
                          "parameters (log-line, t = 0, 0.2, ..., 1) and +-2 %% around the latter, to --json")
     ap.add_argument("--log", default=None, help="JSON-lines log of the gradient method")
     ap.add_argument("--gradient", choices=GRADIENT_MODES, default="auto",
-                    help="value and gradient by forward or reverse mode (auto: forward for <= 4 scalar parameters)")
+                    help="value and gradient by forward or reverse mode (auto: forward for <= 2 scalar parameters)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 

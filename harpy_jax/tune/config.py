@@ -44,7 +44,7 @@ A TUNE.toml (every key optional; SI, angles in radians)::
     optimizer = "adam"             # or "sgd"
     result = "best"                # the best iterate by the full training objective, or "last"
     gradient = "auto"              # or "forward" | "reverse": value and gradient by forward mode (a few
-                                   # parameters) or reverse mode; auto: forward for <= 4 scalars
+                                   # parameters) or reverse mode; auto: forward for <= 2 scalars
 
 Wrong keys, types and values raise :class:`harpy_jax.InputError` naming the file and field.
 """

@@ -32,8 +32,10 @@ GRADIENT_MODES = ("auto", "reverse", "forward")
 # --duration 60 --crossover 1,2,4,8, the 40-section flexible closed loop, shared machine; see
 # benchmarks/results/README.md, grad_memory): value and gradient / forward = 3.4, 5.0, 5.2, 9.2 ×
 # for k = 1, 2, 4, 8 directions against 5.9 × for reverse mode (8 parameters; 6.8 × with 2 at
-# 600 s); forward mode's memory stays ≈ the forward's (1.9–2.3 GB against reverse's 4.8 GB).
-FORWARD_MAX_PARAMS = 4
+# 600 s); forward mode's memory stays ≈ the forward's (1.9–2.3 GB against reverse's 4.8 GB). At
+# 4 gains on experiment 005's scaled case (9 sections, 12 s seeds) reverse mode was the faster
+# (0.75 s against 1.0–1.14 s per value and gradient), so "auto" takes forward mode up to 2.
+FORWARD_MAX_PARAMS = 2
 
 
 def n_scalars(params) -> int:
