@@ -41,16 +41,11 @@ def main(argv=None) -> int:
     import equinox as eqx
     import jax.numpy as jnp
 
-    import harpy_jax as hj
+    from _case_2_0 import case_2_0
     from harpy_jax.aero import polars as pl
     from harpy_jax.sim import model as sm
-    from harpy_jax.sim.case import thesis_case
-    from harpy_jax.sim.simulate import build
 
-    turbine = hj.load_turbine("dtu_10mw")
-    case = thesis_case("2.0", duration=10.0, flexible=not a.rigid)
-    model, op = build(turbine, case)
-    state = eqx.filter_jit(sm.initial_state)(model, op)
+    turbine, model, op, state = case_2_0(flexible=not a.rigid)
     omega = op.rotor_speed(state.t)
     n = a.n
 

@@ -61,18 +61,12 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", a.dtype == "float64")
-    import equinox as eqx
     import jax.numpy as jnp
 
-    import harpy_jax as hj
+    from _case_2_0 import case_2_0
     from harpy_jax.sim import model as sm
-    from harpy_jax.sim.case import thesis_case
-    from harpy_jax.sim.simulate import build
 
-    turbine = hj.load_turbine("dtu_10mw")
-    case = thesis_case("2.0", duration=10.0, flexible=not a.rigid)
-    model, op = build(turbine, case)
-    state = eqx.filter_jit(sm.initial_state)(model, op)
+    turbine, model, op, state = case_2_0(flexible=not a.rigid)
     n_points = int(turbine.rotor.n_blades) * int(turbine.planform.span.shape[0])
 
     def rhs(s):

@@ -38,14 +38,11 @@ def main(argv=None) -> int:
     import equinox as eqx
     import jax.numpy as jnp
 
-    import harpy_jax as hj
-    from harpy_jax.sim.case import thesis_case
+    from _case_2_0 import case_2_0
     from harpy_jax.sim.model import initial_state
-    from harpy_jax.sim.simulate import build, run
+    from harpy_jax.sim.simulate import run
 
-    turbine = hj.load_turbine("dtu_10mw")
-    case = thesis_case("2.0", duration=a.steps * a.chunks * 0.02, flexible=True)
-    model, op = build(turbine, case)
+    turbine, model, op, s0 = case_2_0(duration=a.steps * a.chunks * 0.02)
     n = a.steps
 
     def advance(m, s, o):
@@ -53,7 +50,6 @@ def main(argv=None) -> int:
         return s2, outs["aero_power"][-1]
 
     adv = eqx.filter_jit(advance)
-    s0 = eqx.filter_jit(initial_state)(model, op)
     jax.block_until_ready(adv(model, s0, op))
     speeds = jnp.linspace(6.0, 10.0, a.batch).astype(op.wind.speed.dtype)
     ops = jax.vmap(lambda u: eqx.tree_at(lambda o: o.wind.speed, op, u))(speeds)

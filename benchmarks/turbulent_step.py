@@ -47,16 +47,11 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    import harpy_jax as hj
+    from _case_2_0 import case_2_0
     from harpy_jax.sim import model as sm
-    from harpy_jax.sim.case import thesis_case
-    from harpy_jax.sim.simulate import build
     from harpy_jax.wind import TurbulentWind, WindBox
 
-    turbine = hj.load_turbine("dtu_10mw")
-    case = thesis_case("2.0", duration=10.0, flexible=True)
-    model, op = build(turbine, case)
-    state = eqx.filter_jit(sm.initial_state)(model, op)
+    turbine, model, op, state = case_2_0()
     _, _, kin0, _ = sm.aero_of(model, state, op)
     x0 = kin0.x0  # (3, 40, 3) section positions in frame 0
     u, hub_h = 8.0, float(turbine.rotor.hub_height)
@@ -92,7 +87,7 @@ def main(argv=None) -> int:
             def body(i, c):
                 x, t = c
                 v = o.wind.velocity(x, t)
-                return x + eps * v, t + case.dt
+                return x + eps * v, t + model.dt
             return jax.lax.fori_loop(0, n, body, (x, jnp.asarray(0.0)))[0]
         return jax.vmap(one)(ops, x)
 

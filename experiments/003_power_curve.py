@@ -187,7 +187,7 @@ def decompose(res, turbine, torsion=None, a_ct="glauert"):
         return None
     ref = read_pwr(path)
     sp = turbine_section_polars(turbine)
-    opts = {"a_ct": a_ct} if torsion is None else {"a_ct": a_ct, "torsion": torsion}
+    opts = {"a_ct": a_ct} | ({} if torsion is None else {"torsion": torsion})
     w = np.asarray(res["wind_m_s"])
     rows = []
     for k, v in enumerate(ref["wind"]):

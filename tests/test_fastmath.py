@@ -26,6 +26,7 @@ from harpy_jax import _fastmath as fm
 from harpy_jax.sim import model as sm
 from harpy_jax.sim.case import thesis_case
 from harpy_jax.sim.simulate import build, with_sections
+from test_step_outputs import _zero_induction_state
 
 
 def _ulp(a, b):
@@ -96,20 +97,6 @@ def _old_shear_velocity(self, x0, t):
 
 def _old_aero(self, f4):
     return jnp.sum(f4[:, :, :, None] * self.aero_weights[None, :, None, :], axis=1)
-
-
-def _zero_induction_state(model):
-    """Zero induction, stall states at α = 5°, undeformed (cheaper to compile than the
-    equilibrium)."""
-    tb = model.turbine
-    n_b, n_sec = tb.rotor.n_blades, tb.planform.span.shape[-1]
-    z = jnp.zeros(())
-    q = jnp.zeros((model.n_dof,))
-    az = jnp.asarray(2.0 * np.pi * np.arange(n_b) / n_b)
-    inflow = model.bem.inflow.init_state(jnp.zeros((n_b, n_sec, 3)), azimuth=az)
-    stall = model.bem.stall.init_state(jnp.full((n_b, n_sec), np.radians(5.0)), model.polars)
-    torsion = None if model.torsion is None else jnp.zeros((n_b, n_sec))
-    return sm.SimState(t=z, azimuth=z, inflow=inflow, stall=stall, q=q, qd=q, torsion=torsion)
 
 
 def _run(model, op, n, equilibrium):

@@ -59,8 +59,9 @@ def _reference_step(model, state, op):
 
 
 def _zero_induction_state(model):
-    """Zero induction, attached-flow stall states at α = 5°, undeformed (the thesis code's start;
-    cheaper to compile than the equilibrium)."""
+    """Zero induction, attached-flow stall states at α = 5°, undeformed and untwisted (the thesis
+    code's start; cheaper to compile than the equilibrium). Shared by tests/test_fastmath.py and
+    tests/test_batch_devices.py."""
     tb = model.turbine
     n_b, n_sec = tb.rotor.n_blades, tb.planform.span.shape[-1]
     z = jnp.zeros(())
@@ -68,7 +69,8 @@ def _zero_induction_state(model):
     az = jnp.asarray(2.0 * np.pi * np.arange(n_b) / n_b)
     inflow = model.bem.inflow.init_state(jnp.zeros((n_b, n_sec, 3)), azimuth=az)
     stall = model.bem.stall.init_state(jnp.full((n_b, n_sec), np.radians(5.0)), model.polars)
-    return sm.SimState(t=z, azimuth=z, inflow=inflow, stall=stall, q=q, qd=q)
+    torsion = None if model.torsion is None else jnp.zeros((n_b, n_sec))
+    return sm.SimState(t=z, azimuth=z, inflow=inflow, stall=stall, q=q, qd=q, torsion=torsion)
 
 
 def _compare(model, op, n=15, equilibrium=True):

@@ -452,7 +452,9 @@ def test_case_contributions_sum_to_the_full_gradient(tiny):
     cases' contributions sum to that objective's gradient (reference: ``_value_and_grad`` on all
     cases; the pooled DEL, the energy constraint's penalty and the smooth maxima composed exactly)."""
     from harpy_jax.tune.objective import TERMS
-    from harpy_jax.tune.optimize import _ByIdentity, _case_value_and_grad, _value_and_grad
+    from harpy_jax.tune.optimize import _CASE_VALUE_AND_GRAD, _VALUE_AND_GRAD, _ByIdentity
+
+    _value_and_grad, _case_value_and_grad = _VALUE_AND_GRAD["reverse"], _CASE_VALUE_AND_GRAD["reverse"]
 
     tb, model = tiny
     plant = Plant.make(model, appendix_d_controller(tb))

@@ -154,8 +154,6 @@ _loss = eqx.filter_jit(_loss_fn)
 _VALUE_AND_GRAD = {m: eqx.filter_jit(value_and_grad(_loss_fn, m, has_aux=True)) for m in ("reverse", "forward")}
 _CASE_VALUE_AND_GRAD = {m: eqx.filter_jit(value_and_grad(_case_loss_fn, m, has_aux=True))
                         for m in ("reverse", "forward")}
-_value_and_grad = _VALUE_AND_GRAD["reverse"]
-_case_value_and_grad = _CASE_VALUE_AND_GRAD["reverse"]
 
 
 PARAMETRISATIONS = ("relative", "log")
