@@ -194,9 +194,8 @@ def test_hawc2_induction_in_yaw_against_momentum(small):
 def test_hawc2_initial_state_is_the_steady_hawc2_solution(small):
     """The time simulation with induction = "hawc2" starts from the equilibrium of the steady
     solver with a_ct = "hawc2" (the same polynomial on the same C_T/F): rigid, uniform axial
-    wind, cone 0, static polars, straight blade: a at every section with load and C_P agree (the
-    C_P gap, 0.07 % with 9 sections, is the tip section, where the steady solver has F = 0 and no
-    load and the time BEM clips F at 1e-3)."""
+    wind, cone 0, static polars, straight blade: a at every section and C_P agree to round-off
+    (the tip section, F = 0, carries no load in both, so its induction is zero)."""
     from harpy_jax.aero.steady import steady_state
 
     tb = eqx.tree_at(lambda t: t.rotor.cone, _straight(small), 0.0)
@@ -205,9 +204,8 @@ def test_hawc2_initial_state_is_the_steady_hawc2_solution(small):
     s0 = initial_state(model, op)
     _, out, span = rates(model, s0, op)
     st = steady_state(tb, 8.0, 0.673, 0.0, a_ct="hawc2")
-    np.testing.assert_allclose(np.asarray(span["a"])[:, :-1], np.broadcast_to(np.asarray(st.a)[:-1], (3, 8)),
-                               rtol=2e-4, atol=1e-4)
-    assert abs(float(out["cp"]) / float(st.cp) - 1) < 1e-3
+    np.testing.assert_allclose(np.asarray(span["a"]), np.broadcast_to(np.asarray(st.a), (3, 9)), rtol=1e-9, atol=1e-12)
+    assert abs(float(out["cp"]) / float(st.cp) - 1) < 1e-9
 
 
 def test_pitch_step_relaxes_with_oye_time_constants(small):

@@ -149,10 +149,10 @@ class AeroEvaluation(eqx.Module):
     stall_rate: Float[Array, "blade sec"]
 
 
-# C_T / F is clipped to this before HAWC2's polynomial (a(2) = 1.43): only the tip section, where
-# F → 0, reaches it (the thesis's induction clips F at 1e-3 there instead).
+# C_T / F is clipped to this before HAWC2's polynomial (a(2) = 1.43), a guard: with this relation
+# the tip section (F = 0) carries no load (:func:`evaluate`), so C_T / F stays finite elsewhere.
 HAWC2_CT_MAX = 2.0
-# The tangential momentum balance divides by 1 − a; below this it is held (the tip section).
+# The tangential momentum balance divides by 1 − a; below this it is held (a guard).
 _ONE_MINUS_A_MIN = 0.1
 
 
@@ -357,8 +357,17 @@ def evaluate(
     cl, cd, cm, stall_rate = bem.stall.coefficients_and_rate(f_s, alpha, v_rel, chord, sp)
     if not bem.drag:
         cd = jnp.zeros_like(cd)
+    if bem.tip_loss:
+        tip_f = prandtl_tip_loss(r_plane, big_r, n_blades, sin_phi)
+    else:
+        tip_f = jnp.ones_like(r_plane)
     # Lift, drag and the forces per length (3.55-3.59), with sin φ, cos φ from the velocity triangle.
     q_c = 0.5 * bem.rho * v_rel_sq * chord
+    if bem.induction != "thesis" and bem.tip_loss:
+        # HAWC2's relation a = p(C_T/F) has no equilibrium where F = 0 (the tip section, r = R):
+        # no circulation there, so no lift or drag, as the steady solver (and AeroDyn's a = 1,
+        # a' = -1 at F = 0). C_T = 0 then gives zero induction at that section.
+        q_c = jnp.where(tip_f > 0.0, q_c, 0.0)
     lift = q_c * cl
     drag = q_c * cd
     f_axial = lift * cos_phi + drag * sin_phi
@@ -367,11 +376,8 @@ def evaluate(
 
     wn = w3[..., 1]  # n·w
     a_ind = -wn / u_norm_safe
-    if bem.tip_loss:
-        tip_f = prandtl_tip_loss(r_plane, big_r, n_blades, sin_phi)
-    else:
-        tip_f = jnp.ones_like(r_plane)
-    tip_f = jnp.maximum(tip_f, 1e-3)  # the tip section itself has F = 0
+    # the tip section itself has F = 0: the thesis's relation divides by it (its code's 1e-3)
+    tip_f = jnp.maximum(tip_f, 1e-3)
     if bem.induction == "thesis":
         # Yawed momentum theory (3.80-3.82) with the corrected induced velocity.
         f_g = glauert_factor(a_ind) if bem.glauert else jnp.ones_like(a_ind)
