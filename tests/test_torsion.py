@@ -213,10 +213,13 @@ def test_twist_gradients_match_central_differences(setup):
 
 
 @pytest.mark.slow
-def test_gradients_match_central_differences(small):
+@pytest.mark.parametrize("induction", ["thesis", "hawc2"])
+def test_gradients_match_central_differences(small, induction):
     """d(mean power over 0.2 s)/d(pitch) and /d(GJ scale) of a run with torsion (its equilibrium
-    included) equal central finite differences, no NaN."""
-    case = Case(duration=0.2, wind_speed=9.0, rotor_speed=0.9, pitch=0.02)
+    included) equal central finite differences, no NaN. With HAWC2's relation this failed while
+    the tip section (F = 0) carried load: its start equilibrium then ended in a 2-cycle and the
+    power jumped between pitches 1e-5 apart (jax.grad −18.4, the difference −6.1)."""
+    case = Case(duration=0.2, wind_speed=9.0, rotor_speed=0.9, pitch=0.02, induction=induction)
     model0, op = build(small, case)
     model = _with_torsion(model0, small)
 
