@@ -16,7 +16,6 @@ from sympy.printing.numpy import JaxPrinter
 from .fastgen import fast_code
 from .model import (
     PARAMS,
-    TOWER_DOFS_ALL,
     _TOWER_SHORT,
     Derived,
     basis_names,

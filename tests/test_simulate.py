@@ -17,7 +17,7 @@ import pytest
 
 import harpy_jax as hj
 from harpy_jax._errors import InputError
-from harpy_jax.aero.inflow import OyeDynamicInflow, QuasiSteadyInflow
+from harpy_jax.aero.inflow import QuasiSteadyInflow
 from harpy_jax.aero.stall import SteadyStall
 from harpy_jax.aero.unsteady_bem import UnsteadyBEM
 from harpy_jax.sim.case import Case, read_case, thesis_case

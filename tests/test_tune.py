@@ -21,7 +21,6 @@ import pytest
 
 import harpy_jax as hj
 from harpy_jax.fatigue import del_1hz, rainflow_cycles
-from harpy_jax.sim.model import Operation, Schedule
 from harpy_jax.sim.simulate import build, with_sections
 from harpy_jax.tune import (
     Cases,

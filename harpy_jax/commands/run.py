@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
 
     jax.config.update("jax_enable_x64", True)  # the simulator's reference precision
     from ..io.turbine_format import load_turbine
-    from ..sim.case import read_case, thesis_case
+    from ..sim.case import read_case
     from ..sim.simulate import Collector, iter_simulate
 
     if args.case is None:

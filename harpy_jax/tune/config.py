@@ -56,7 +56,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._errors import InputError, check_keys, read_toml
-from .objective import CHECKPOINT_MODES, TERMS
+from .loop import CHECKPOINT_MODES
+from .objective import TERMS
 
 _KEYS = {
     "": {"name", "turbine", "n_sections", "flexible", "dt", "duration", "spinup", "checkpoint", "segment", "out",

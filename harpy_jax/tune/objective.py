@@ -62,7 +62,7 @@ from .._errors import InputError
 from ..fatigue import Cycles, equivalent_load
 from ..sim.model import Operation, Schedule, initial_state
 from ..wind import AbstractWind
-from .loop import CHECKPOINT_MODES, LoopState, free_rotor_step, prescribed_step, run_reduced
+from .loop import LoopState, free_rotor_step, prescribed_step, run_reduced
 from .plant import Plant, realise
 
 # terms that are sums over the cases (the others are means, pooled DELs or maxima): a minibatch

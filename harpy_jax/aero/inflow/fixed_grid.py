@@ -59,7 +59,7 @@ import jax.numpy as jnp
 
 from ..._errors import InputError
 from .base import AbstractDynamicInflow
-from .oye import OyeDynamicInflow, OyeInflowState
+from .oye import OyeDynamicInflow
 
 _TWO_PI = 2.0 * jnp.pi
 
