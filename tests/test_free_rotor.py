@@ -254,6 +254,26 @@ def test_case_file_control_and_wind_series(tmp_path, small):
             read_case(p)
 
 
+def test_case_file_tuned_controller_uses_the_induction_s_steady_relation(small):
+    """A case's tuned pitch controller (``[control] pitch_frequency_hz``) is fitted on the steady
+    BEM with the momentum relation of the case's induction (``steady_a_ct``), as experiments 003
+    and 004 do: with ``induction = "hawc2"`` its gains and schedule equal ``tuned_for`` on
+    ``steady_torque(a_ct="hawc2")`` and differ from the thesis relation's."""
+    from harpy_jax.control.tuning import steady_torque
+    from harpy_jax.sim.simulate import controller_of
+
+    opts = (("pitch_frequency_hz", 0.06), ("pitch_damping", 0.7))
+    got = {ind: controller_of(small, Case(control="dtu_10mw", control_options=opts, induction=ind)).controller
+           for ind in ("thesis", "hawc2")}
+    ref = VariableSpeedPitchController.tuned_for(small, steady_torque(small, a_ct="hawc2"), pitch_frequency=0.06,
+                                                 pitch_damping=0.7, dt=Case().dt, torque_frequency=0.05,
+                                                 torque_damping=0.7)
+    for field in ("pitch_kp", "pitch_ki", "inv_k1", "inv_k2"):
+        np.testing.assert_allclose(float(getattr(got["hawc2"], field)), float(getattr(ref, field)), rtol=1e-12,
+                                   err_msg=field)
+    assert abs(float(got["hawc2"].inv_k1) / float(got["thesis"].inv_k1) - 1) > 1e-3
+
+
 def test_generated_shaft_row_is_the_rotor_side_of_a_two_mass_drivetrain():
     """The generated equations' θ_sy row carries Ω̇ as −M_θsy,· Ω̇ (ψ̈ and θ̈_sy enter as a sum),
     its diagonal mass is the rotor's inertia (:func:`rotor_inertia`, blades + hub, to 0.5 %) and

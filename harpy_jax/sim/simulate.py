@@ -177,7 +177,9 @@ def controller_of(turbine: Turbine, case: Case):
     ``pitch_frequency_hz`` or ``pitch_damping`` the pitch gains and the gain schedule are tuned
     instead (:meth:`VariableSpeedPitchController.tuned_for`, appendix D) from the steady BEM's
     torque (:func:`harpy_jax.control.tuning.steady_torque`, ``jax.grad`` of it over pitch with the
-    wake frozen).
+    wake frozen), with the momentum relation of the case's induction
+    (:func:`harpy_jax.aero.unsteady_bem.steady_a_ct`: ``"thesis"`` → ``"glauert"``, ``"hawc2"`` →
+    ``"hawc2"``), as experiments 003 and 004 tune it.
     """
     from ..control import FreeRotor, VariableSpeedPitchController
 
@@ -194,10 +196,11 @@ def controller_of(turbine: Turbine, case: Case):
             common[key] = opts[key]
     torque_kw = dict(torque_frequency=opts.get("torque_frequency_hz", 0.05), torque_damping=opts.get("torque_damping", 0.7))
     if "pitch_frequency_hz" in opts or "pitch_damping" in opts:
+        from ..aero.unsteady_bem import steady_a_ct
         from ..control.tuning import steady_torque
 
         ctrl = VariableSpeedPitchController.tuned_for(
-            turbine, steady_torque(turbine), pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
+            turbine, steady_torque(turbine, a_ct=steady_a_ct(case.induction)), pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
             pitch_damping=opts.get("pitch_damping", 0.7), dt=case.dt, **torque_kw, **common,
         )
     else:
