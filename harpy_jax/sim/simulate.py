@@ -199,8 +199,9 @@ def controller_of(turbine: Turbine, case: Case):
         from ..aero.unsteady_bem import steady_a_ct
         from ..control.tuning import steady_torque
 
+        torque = steady_torque(turbine, a_ct=steady_a_ct(case.induction))
         ctrl = VariableSpeedPitchController.tuned_for(
-            turbine, steady_torque(turbine, a_ct=steady_a_ct(case.induction)), pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
+            turbine, torque, pitch_frequency=opts.get("pitch_frequency_hz", 0.06),
             pitch_damping=opts.get("pitch_damping", 0.7), dt=case.dt, **torque_kw, **common,
         )
     else:
