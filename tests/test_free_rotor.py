@@ -254,6 +254,27 @@ def test_case_file_control_and_wind_series(tmp_path, small):
             read_case(p)
 
 
+@pytest.mark.parametrize("induction, a_ct", [("thesis", "glauert"), ("hawc2", "hawc2"), ("hawc2_yaw", "hawc2")])
+def test_case_file_tuned_controller_asks_for_the_induction_s_relation(small, monkeypatch, induction, a_ct):
+    """The wiring of the test below, quickly: ``controller_of`` asks ``steady_torque`` for the
+    momentum relation of the case's induction (``steady_a_ct``)."""
+    from harpy_jax.control import tuning
+    from harpy_jax.sim.simulate import controller_of
+
+    class _Asked(Exception):
+        pass
+
+    def fake(turbine, polars=None, **options):
+        raise _Asked(options)
+
+    monkeypatch.setattr(tuning, "steady_torque", fake)
+    case = Case(control="dtu_10mw", control_options=(("pitch_frequency_hz", 0.06),), induction=induction)
+    with pytest.raises(_Asked) as asked:
+        controller_of(small, case)
+    assert asked.value.args[0] == {"a_ct": a_ct}
+
+
+@pytest.mark.slow
 def test_case_file_tuned_controller_uses_the_induction_s_steady_relation(small):
     """A case's tuned pitch controller (``[control] pitch_frequency_hz``) is fitted on the steady
     BEM with the momentum relation of the case's induction (``steady_a_ct``), as experiments 003
