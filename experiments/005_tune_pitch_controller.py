@@ -46,6 +46,13 @@ more (the default 168 is the budget of the earlier full-batch run, 2.8 × the gr
 more than the issue's "same number", which makes the target harder, not easier), one run
 per ``--nm-step`` (initial simplex x₀ + step eᵢ; 0: scipy's default 5 %), the best of them the
 target. One simulation = one seed run (a value-and-gradient on b seeds counts b).
+Two comparisons are reported (``matching``). The issue's protocol, ``simulations.equal_budget``:
+each Nelder–Mead run given the gradient method's number of simulations (its whole evaluations
+within that budget; the first evaluations of the longer run are that run, since scipy's
+Nelder–Mead evaluates the same points whatever ``maxfev`` is), the best of the runs the target,
+and ``gradient_to_match`` / the target run's simulations against 1/5
+(``acceptance.gradient_within_fifth_equal_budget``). The harder one, the top-level figures:
+the target is the best over Nelder–Mead's whole ``--nm-budget``.
 ``--nm-cache FILE`` reuses the Nelder–Mead runs of an earlier call when every setting they
 depend on (durations, sections, boxes, seeds, budget, steps) and the baseline's training terms
 (a fingerprint of the simulator) are equal; the JSON's ``config.nm_cached`` says whether it did.
@@ -69,7 +76,9 @@ in the JSON's "config".
 JSON: ``{"baseline": T, "tuned": T, "gradient_free": T, "simulations": {"gradient_to_match": n,
 "gradient_free": n, "gradient_total": n, "gradient_to_match_with_monitor": n, "monitor_total": n,
 "ratio": r, "ratio_with_monitor": r, "final_iterate": n, "final_iterate_training_objective": J,
-"best_within_fifth_training_objective": J}, "relative_change": {...}, "acceptance": {...},
+"best_within_fifth_training_objective": J, "equal_budget": {"gradient_budget", "step", "evaluations",
+"gradient_free", "best", "gradient_to_match", "gradient_to_match_with_monitor", "ratio",
+"ratio_with_monitor"}}, "relative_change": {...}, "acceptance": {...},
 "params": {...}, "training": {...}, "config": {...}}``, T = ``{"objective", "energy_J",
 "root_My_DEL_Nm", "tower_fa_DEL_Nm", "speed_penalty", "max_rotor_speed_rpm"}`` on the held-out
 seeds; "params" labelled by the leaves' own names.
@@ -119,6 +128,34 @@ def report(spec, terms):
         "speed_penalty": terms["speed_penalty"],
         "max_rotor_speed_rpm": terms["peak_rotor_speed_rpm"],
     }
+
+
+def matching(traj, nm_runs, n_train, budget_evals=None):
+    """The gradient-free target and the simulations the gradient method needed to reach it.
+
+    ``traj``: the gradient method's monitored iterates, ``(simulations, simulations with the
+    monitor's, objective on all training seeds)``; ``nm_runs``: the Nelder–Mead runs, each
+    ``{"step", "history": [(evaluation, objective, x), ...]}`` (one evaluation = ``n_train``
+    simulations); ``budget_evals``: the evaluations each Nelder–Mead run is given (None: all it
+    made). A run cut after k evaluations *is* the run given k: scipy's Nelder–Mead evaluates the
+    same sequence whatever its ``maxfev``, which only decides when it stops (checked in
+    tests/test_experiment_tuning.py). The target is the best of the runs (the strongest
+    gradient-free result). Returns ``{"step", "evaluations", "gradient_free" (its simulations),
+    "best", "best_x", "gradient_to_match", "gradient_to_match_with_monitor", "ratio",
+    "ratio_with_monitor"}``; ``gradient_to_match`` is None where no monitored iterate reached it.
+    """
+    cut = [{**r, "history": list(r["history"])[:budget_evals] if budget_evals is not None else list(r["history"])}
+           for r in nm_runs]
+    run = min(cut, key=lambda r: min(h[1] for h in r["history"]))
+    best = min(run["history"], key=lambda h: h[1])
+    sims = len(run["history"]) * n_train
+    reached = [(n, nm_) for n, nm_, v in traj if v <= best[1]]
+    to_match = int(reached[0][0]) if reached else None
+    with_monitor = int(reached[0][1]) if reached else None
+    return {"step": run["step"], "evaluations": len(run["history"]), "gradient_free": sims, "best": best[1],
+            "best_x": list(best[2]), "gradient_to_match": to_match, "gradient_to_match_with_monitor": with_monitor,
+            "ratio": None if to_match is None else to_match / sims,
+            "ratio_with_monitor": None if with_monitor is None else with_monitor / sims}
 
 
 def main(argv=None):
@@ -276,20 +313,29 @@ def main(argv=None):
         nm_wall = time.perf_counter() - t0
         if args.nm_cache:
             Path(args.nm_cache).write_text(json.dumps({"key": nm_key, "runs": nm_runs, "wall_s": nm_wall}))
-    nm_run = min(nm_runs, key=lambda r: r["best"][1])  # the strongest gradient-free result is the target
+    # the target: the strongest gradient-free result over Nelder-Mead's whole budget (harder than the
+    # issue's protocol, which gives it the gradient method's number of simulations: "equal" below)
+    full = matching(traj, nm_runs, args.train)
+    nm_run = next(r for r in nm_runs if r["step"] == full["step"])
     best_nm = nm_run["best"]
     nm_best_x = np.clip(np.asarray(best_nm[2]), 0.2, 5.0)
-    nm_sims = len(nm_run["history"]) * args.train
-    reached = [(n, nm_) for n, nm_, v in traj if v <= best_nm[1]]
+    nm_sims = full["gradient_free"]
     fifth = nm_sims / 5.0
     final_full = res.history[-1]["full_objective"]
-    gradient_to_match = int(reached[0][0]) if reached else None
-    to_match_with_monitor = int(reached[0][1]) if reached else None
+    gradient_to_match = full["gradient_to_match"]
+    to_match_with_monitor = full["gradient_to_match_with_monitor"]
+    # the issue's protocol: the gradient-free search given the same number of simulations as the
+    # gradient method (its whole evaluations within grad_total), the strongest run's best the target
+    equal = matching(traj, nm_runs, args.train, budget_evals=max(1, grad_total // args.train))
     for r in nm_runs:
         print(f"Nelder-Mead (initial step {r['step'] or 'scipy 5 %'}): {len(r['history'])} evaluations "
               f"({len(r['history']) * args.train} simulations), best {r['best'][1]:.5f}", flush=True)
     print(f"gradient method reached {best_nm[1]:.5f} after {gradient_to_match} simulations "
           f"({to_match_with_monitor} with the monitor's)", flush=True)
+    print(f"equal budget ({grad_total} simulations each): Nelder-Mead (initial step {equal['step'] or 'scipy 5 %'}) "
+          f"best {equal['best']:.5f} after {equal['gradient_free']} simulations; the gradient method reached it "
+          f"after {equal['gradient_to_match']} ({equal['gradient_to_match_with_monitor']} with the monitor's)",
+          flush=True)
 
     # ---- held-out evaluation ----
     nm_params = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(v) for v in nm_best_x * ref])
@@ -308,6 +354,8 @@ def main(argv=None):
             "ratio_with_monitor": None if to_match_with_monitor is None else to_match_with_monitor / nm_sims,
             "final_iterate": grad_total, "final_iterate_training_objective": final_full,
             "best_within_fifth_training_objective": min((v for n, _, v in traj if n <= fifth), default=None),
+            "equal_budget": {"gradient_budget": grad_total,
+                             **{k: v for k, v in equal.items() if k != "best_x"}},
             "counting": "one simulation = one seed run; a value-and-gradient on b seeds = b; gradient_to_match "
                         "counts the method's value-and-gradient simulations up to and including the first "
                         "iterate whose objective on all training seeds is <= the Nelder-Mead best; with a "
@@ -316,7 +364,11 @@ def main(argv=None):
                         "final_iterate: the method's simulations at its last iterate (its budget, fixed in "
                         "advance by --iters and --batch; no monitor needed to pick it); "
                         "best_within_fifth_training_objective: the best monitored iterate within "
-                        "gradient_free / 5 (picked by the monitor)",
+                        "gradient_free / 5 (picked by the monitor); equal_budget: the issue's protocol, every "
+                        "Nelder-Mead run given the gradient method's number of simulations (its whole "
+                        "evaluations within gradient_budget: the run's first evaluations, which are the run "
+                        "that budget gives), the best of the runs the target, ratio = gradient_to_match / "
+                        "the target run's simulations",
         },
     }
     b = out["baseline"]
@@ -334,6 +386,7 @@ def main(argv=None):
         "gradient_within_fifth": gradient_to_match is not None and gradient_to_match <= nm_sims / 5.0,
         "gradient_within_fifth_with_monitor": to_match_with_monitor is not None
         and to_match_with_monitor <= nm_sims / 5.0,
+        "gradient_within_fifth_equal_budget": equal["ratio"] is not None and equal["ratio"] <= 0.2,
         "final_iterate_training_objective": final_full,
         "final_iterate_le_nelder_mead_best": final_full is not None and final_full <= best_nm[1],
         "final_iterate_within_fifth": final_full is not None and final_full <= best_nm[1] and grad_total <= fifth,
@@ -382,6 +435,8 @@ def main(argv=None):
             ax.plot(*zip(*out["training"]["gradient_free"][str(r["step"])]), "s-", ms=3, color=f"C{k + 1}",
                     label=f"Nelder-Mead (initial step {r['step'] or '5 %'})")
         ax.axhline(best_nm[1], color="grey", lw=0.8, ls="--")
+        ax.axhline(equal["best"], color="grey", lw=0.8, ls="-.",
+                   label=f"Nelder-Mead's best in {equal['gradient_free']} simulations (equal budget)")
         ax.axvline(fifth, color="grey", lw=0.8, ls=":", label=f"1/5 of Nelder-Mead's {nm_sims} simulations")
         ax.set_xlabel("simulations (seed runs)")
         ax.set_ylabel("objective on all training seeds")
