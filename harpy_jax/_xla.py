@@ -16,8 +16,11 @@ from importlib import metadata
 # --xla_cpu_enable_concurrency_optimized_scheduler=false, --xla_cpu_max_isa=AVX2,
 # --xla_cpu_enable_fast_min_max=true, --xla_cpu_use_thunk_runtime=false (accepted, no effect),
 # --xla_cpu_parallel_codegen_split_count=1. Rejected as unknown (fatal): --xla_cpu_use_multi_output_fusion,
-# --xla_cpu_disable_loop_unrolling, --xla_cpu_disable_slp_vectorizer. --xla_cpu_enable_fast_math
-# was not tried: it changes the results (no NaN/inf handling, reassociation).
+# --xla_cpu_disable_loop_unrolling, --xla_cpu_disable_slp_vectorizer. --xla_cpu_enable_fast_math=true
+# with every --xla_cpu_fast_math_honor_{nans,infs,division,functions}=false (2026-12-25, idle machine,
+# `taskset -c 1 python benchmarks/step_cpu.py --dtype float32 --batch 32 --steps 300 --chunks 2`,
+# alternated with the default twice): 41.3 / 45.1 against 40.4 / 43.4 µs per case-step, so no gain,
+# and it changes the results (power after 600 steps −7.5e-5 relative) and drops NaN/inf handling.
 YNN_OFF_FLAG = "--xla_cpu_experimental_ynn_fusion_type="
 # the jaxlib releases whose XLA knows the flag and where it was measured (an unknown XLA flag is
 # a fatal error, so other releases are left alone)
