@@ -216,7 +216,6 @@ def main(argv=None):
     base_train = to_host(ev(plant, train))
     print(f"baseline on the training seeds ({time.perf_counter() - t0:.0f} s incl. compile): "
           + ", ".join(f"{k} {v:.5g}" for k, v in base_train.items()), flush=True)
-    n_sims = {"baseline_train": args.train}
     spec = ObjectiveSpec(weights=WEIGHTS, scales={k: base_train[k] for k in WEIGHTS},
                          constraints=(Constraint("energy_J", 0.995 * base_train["energy_J"], "ge"),), rho=1e4)
 
@@ -316,9 +315,8 @@ def main(argv=None):
     # the target: the strongest gradient-free result over Nelder-Mead's whole budget (harder than the
     # issue's protocol, which gives it the gradient method's number of simulations: "equal" below)
     full = matching(traj, nm_runs, args.train)
-    nm_run = next(r for r in nm_runs if r["step"] == full["step"])
-    best_nm = nm_run["best"]
-    nm_best_x = np.clip(np.asarray(best_nm[2]), 0.2, 5.0)
+    nm_best = full["best"]
+    nm_best_x = np.clip(np.asarray(full["best_x"]), 0.2, 5.0)
     nm_sims = full["gradient_free"]
     fifth = nm_sims / 5.0
     final_full = res.history[-1]["full_objective"]
@@ -330,7 +328,7 @@ def main(argv=None):
     for r in nm_runs:
         print(f"Nelder-Mead (initial step {r['step'] or 'scipy 5 %'}): {len(r['history'])} evaluations "
               f"({len(r['history']) * args.train} simulations), best {r['best'][1]:.5f}", flush=True)
-    print(f"gradient method reached {best_nm[1]:.5f} after {gradient_to_match} simulations "
+    print(f"gradient method reached {nm_best:.5f} after {gradient_to_match} simulations "
           f"({to_match_with_monitor} with the monitor's)", flush=True)
     print(f"equal budget ({grad_total} simulations each): Nelder-Mead (initial step {equal['step'] or 'scipy 5 %'}) "
           f"best {equal['best']:.5f} after {equal['gradient_free']} simulations; the gradient method reached it "
@@ -350,8 +348,7 @@ def main(argv=None):
         "simulations": {
             "gradient_to_match": gradient_to_match, "gradient_free": nm_sims, "gradient_total": grad_total,
             "gradient_to_match_with_monitor": to_match_with_monitor, "monitor_total": monitor_total,
-            "ratio": None if gradient_to_match is None else gradient_to_match / nm_sims,
-            "ratio_with_monitor": None if to_match_with_monitor is None else to_match_with_monitor / nm_sims,
+            "ratio": full["ratio"], "ratio_with_monitor": full["ratio_with_monitor"],
             "final_iterate": grad_total, "final_iterate_training_objective": final_full,
             "best_within_fifth_training_objective": min((v for n, _, v in traj if n <= fifth), default=None),
             "equal_budget": {"gradient_budget": grad_total,
@@ -388,8 +385,8 @@ def main(argv=None):
         and to_match_with_monitor <= nm_sims / 5.0,
         "gradient_within_fifth_equal_budget": equal["ratio"] is not None and equal["ratio"] <= 0.2,
         "final_iterate_training_objective": final_full,
-        "final_iterate_le_nelder_mead_best": final_full is not None and final_full <= best_nm[1],
-        "final_iterate_within_fifth": final_full is not None and final_full <= best_nm[1] and grad_total <= fifth,
+        "final_iterate_le_nelder_mead_best": final_full is not None and final_full <= nm_best,
+        "final_iterate_within_fifth": final_full is not None and final_full <= nm_best and grad_total <= fifth,
     }
     out["params"] = {
         "order": leaf_names,
@@ -400,7 +397,7 @@ def main(argv=None):
     out["training"] = {"gradient": traj,
                        "gradient_free": {str(r["step"]): [(i * args.train, v) for i, v, _ in r["history"]]
                                          for r in nm_runs},
-                       "nelder_mead_best": best_nm[1], "baseline_terms": base_train}
+                       "nelder_mead_best": nm_best, "baseline_terms": base_train}
     out["config"] = {
         "speeds_m_s": list(SPEEDS), "train_seeds": tr_seeds, "heldout_seeds": ho_seeds, "duration_s": args.duration,
         "spinup_s": args.spinup, "dt": args.dt, "sections": args.sections, "flexible": not args.rigid,
@@ -408,7 +405,7 @@ def main(argv=None):
         "parametrisation": args.param, "schedule": args.schedule, "final_lr": args.final_lr,
         "eval_every": args.eval_every, "variance_reduction": args.vr, "average": args.average,
         "optimizer": args.optimizer, "result": args.result, "gradient": res.gradient, "nm_initial_steps": args.nm_step,
-        "nm_target_step": nm_run["step"],
+        "nm_target_step": full["step"],
         "nm_cached": cached is not None,
         "tuned": list(NAMES),
         "objective": "DEL_My/base + DEL_tower/base + speed_penalty/base, energy >= 0.995 base (penalty rho 1e4)",
@@ -434,7 +431,7 @@ def main(argv=None):
         for k, r in enumerate(nm_runs):
             ax.plot(*zip(*out["training"]["gradient_free"][str(r["step"])]), "s-", ms=3, color=f"C{k + 1}",
                     label=f"Nelder-Mead (initial step {r['step'] or '5 %'})")
-        ax.axhline(best_nm[1], color="grey", lw=0.8, ls="--")
+        ax.axhline(nm_best, color="grey", lw=0.8, ls="--")
         ax.axhline(equal["best"], color="grey", lw=0.8, ls="-.",
                    label=f"Nelder-Mead's best in {equal['gradient_free']} simulations (equal budget)")
         ax.axvline(fifth, color="grey", lw=0.8, ls=":", label=f"1/5 of Nelder-Mead's {nm_sims} simulations")
