@@ -1,9 +1,20 @@
 """Thesis load case 2.1: flexible DTU 10 MW, 8 m/s, shear 0.2, Mann turbulence, seeds in one vmap.
 
     python experiments/002_load_case_2_1.py [--json FILE] [--seeds 6] [--duration 1000]
-        [--discard 400] [--dt 0.02] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
+        [--discard 400] [--dt 0.05] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
         [--devices N] [--box-dtype float32|float64] [--no-ynn] [--tower-shadow none|potential]
         [--dtype float64|float32]
+
+Time step: 0.05 s by default (case 2.0's own default is 0.02 s). The DELs are converged there: the
+6 × 1000 s batch at dt = 0.01, 0.02, 0.04 and 0.05 s gives every DEL of this script (blade-root
+flapwise and edgewise M_eq, their 1-Hz m = 10 DELs, the shaft and tower-top 1-Hz m = 4 DELs) within
+0.33 % of the dt = 0.01 s run at 0.05 s (within 0.05 % at 0.02 s), against the 10 % that the
+comparison with HAWC2 asks for. The boxes resolve 0.12 s in time (dx/u); the model's highest modes
+(tower yaw 3.1 Hz, collective edge 2.6 Hz: experiments/results/campbell_dtu10mw.json) take 6.5 and
+7.6 steps per period, where RK4 adds ≈ 0.5 and 0.25 % of critical damping (6e-5 at 0.02 s); the
+same DOFs are active at every step tried (only the rigid tower-top tilt spring is locked).
+tests/test_time_step_convergence.py checks the convergence on a short run, and the runs are in
+experiments/results/README.md. ``--dt 0.02`` gives the case's default step.
 
 Boxes: harpy_jax.wind.mann with the thesis's parameters (L = 33.6 m, Γ = 3.9, αε^{2/3} = 0.124),
 nx × nyz × nyz points, dx = u·T/nx, dy = dz = 6 m (a 186 m square over the 178 m rotor), one
@@ -152,7 +163,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=6)
     p.add_argument("--duration", type=float, default=1000.0)
     p.add_argument("--discard", type=float, default=400.0)
-    p.add_argument("--dt", type=float, default=0.02)
+    p.add_argument("--dt", type=float, default=0.05,
+                   help="time step [s] (converged for the DELs at 0.05: see the module docstring)")
     p.add_argument("--nx", type=int, default=8192)
     p.add_argument("--nyz", type=int, default=32)
     p.add_argument("--rigid", action="store_true", help="rigid structure (smoke tests)")
