@@ -3,7 +3,7 @@
     python experiments/002_load_case_2_1.py [--json FILE] [--seeds 6] [--duration 1000]
         [--discard 400] [--dt 0.05] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
         [--devices N] [--box-dtype float32|float64] [--no-ynn] [--tower-shadow none|potential]
-        [--dtype float64|float32]
+        [--dtype float64|float32] [--induction thesis|hawc2|hawc2_yaw] [--inflow-model blade|grid]
 
 Time step: 0.05 s by default (case 2.0's own default is 0.02 s). The DELs are converged there: the
 6 × 1000 s batch at dt = 0.01, 0.02, 0.04 and 0.05 s gives every DEL of this script (blade-root
@@ -81,16 +81,16 @@ CHANNELS = ("root_mx", "root_my", "root_mx_aero", "root_my_aero", "shaft_torque"
 
 
 def setup(duration: float, dt: float, rigid: bool, n_sections: int | None = None, tower_shadow: str = "none",
-          damping_ratio: float = 0.005):
+          damping_ratio: float = 0.005, induction: str = "thesis", inflow_model: str = "blade"):
     """Thesis case 2.0 (flexible unless ``rigid``) on the DTU 10 MW: (turbine, case, model, op);
     ``tower_shadow``: the case's ``[wind] tower_shadow``; ``damping_ratio``: its ``[structure]
-    damping_ratio``."""
+    damping_ratio``; ``induction``, ``inflow_model``: its ``[aero]`` options."""
     from harpy_jax import load_turbine
     from harpy_jax.sim.case import thesis_case
     from harpy_jax.sim.simulate import build, with_sections
 
     case = thesis_case("2.0", duration=duration, dt=dt, flexible=not rigid, tower_shadow=tower_shadow,
-                       damping_ratio=damping_ratio)
+                       damping_ratio=damping_ratio, induction=induction, inflow_model=inflow_model)
     turbine = load_turbine(case.turbine)
     if n_sections is not None:
         turbine = with_sections(turbine, n_sections)
@@ -180,6 +180,10 @@ def main(argv=None) -> int:
                    help="modal structural damping ratio of the flexible DOFs (the thesis's runs: 0)")
     p.add_argument("--tower-shadow", choices=("none", "potential"), default="none",
                    help="the tower's potential flow added to the turbulent wind (default none)")
+    p.add_argument("--induction", choices=("thesis", "hawc2", "hawc2_yaw"), default="thesis",
+                   help="the quasi-steady induction (the case's [aero] induction; default the thesis's)")
+    p.add_argument("--inflow-model", choices=("blade", "grid"), default="blade",
+                   help="dynamic inflow following the blades (the thesis) or on a fixed polar grid (HAWC2)")
     p.add_argument("--dtype", choices=("float64", "float32"), default="float64",
                    help="the simulation's floating-point type (float32: jax_enable_x64 off; the "
                         "boxes then float32 too)")
@@ -201,7 +205,8 @@ def main(argv=None) -> int:
 
     u = 8.0
     turbine, case, model, op = setup(a.duration, a.dt, a.rigid, tower_shadow=a.tower_shadow,
-                                        damping_ratio=a.damping_ratio)
+                                        damping_ratio=a.damping_ratio, induction=a.induction,
+                                        inflow_model=a.inflow_model)
     hub_h = float(turbine.rotor.hub_height)
     dx = u * a.duration / a.nx
     dyz = 6.0
@@ -276,12 +281,14 @@ def main(argv=None) -> int:
         "per_seed": per_seed, "wall_s": wall_s, "compile_s": compile_s, "box_gen_s": box_s,
         "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices, "no_ynn_fusions": "xla_cpu_experimental_ynn_fusion_type" in os.environ.get("XLA_FLAGS", ""),
         "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow, "damping_ratio": a.damping_ratio,
+        "induction": a.induction, "inflow_model": a.inflow_model,
         "dtype": a.dtype,
         "backend": jax.default_backend(),
     }
     if a.grad_duration > 0:
         _, gcase, gmodel, gop = setup(a.grad_duration, a.dt, a.rigid, tower_shadow=a.tower_shadow,
-                                     damping_ratio=a.damping_ratio)
+                                     damping_ratio=a.damping_ratio, induction=a.induction,
+                                     inflow_model=a.inflow_model)
         gnx = 1024
         gdx = u * a.grad_duration / gnx
         gbox = mann_box(keys[0], 0.124, **dict(grid, nx=gnx, dx=gdx)).astype(a.box_dtype)
