@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -120,9 +121,15 @@ def equivalent_load(signal, cycles: Cycles, m: float, n_ref: float, *,
         s = 0.5 * rng
     else:
         s = rng
-    count = jnp.asarray(cycles.count)
-    total = jnp.sum(count * s**m)
-    return (total / n_ref) ** (1.0 / m)
+    count = jnp.asarray(cycles.count, s.dtype)  # the signal's precision throughout
+    # S_eq is homogeneous of degree 1 in the S_j, so S_eq = c [Σ n_j (S_j/c)^m / N_ref]^{1/m} for
+    # any c > 0, with the same derivative when c is held constant. c = the largest S_j keeps the
+    # m-th powers ≤ 1: unscaled, (1e7 N m)^10 overflows float32 (3.4e38) and, for m ≳ 20, float64.
+    c = jax.lax.stop_gradient(jnp.max(jnp.where(count > 0, s, 0.0)))
+    c = jnp.where(c > 0, c, 1.0)
+    total = jnp.sum(count * (s / c) ** m)
+    ok = total > 0  # no cycle with S_j > 0: S_eq = 0 with a finite (zero) derivative
+    return jnp.where(ok, c * (jnp.where(ok, total, 1.0) / n_ref) ** (1.0 / m), 0.0)
 
 
 def del_1hz(signal, cycles: Cycles, m: float, duration: float):

@@ -132,3 +132,30 @@ def test_chord_gradient_of_thesis_del_matches_fixed_cycle_fd():
     # a larger chord loads the blade more: M_eq grows roughly in proportion
     assert 0.3 * g["My_eq_Nm"] < g["dMy_eq_dchord_scale_ad"] < 3 * g["My_eq_Nm"], g
     assert g["rel_diff"] < 1e-5, g
+
+
+def test_float32_large_loads_do_not_overflow():
+    """Blade-root moments of ~1e7 N m at m = 10 (thesis table 58): the m-th powers of the
+    amplitudes (~1e70) are far beyond float32's 3.4e38; the equivalent loads stay finite and equal
+    the float64 ones to float32's round-off, and so do their gradients."""
+    s64 = 1.6e7 + 4e6 * (_signal() - 3.0)
+    cyc = fatigue.rainflow_cycles(s64)
+    s32 = jnp.asarray(s64, jnp.float32)
+    for f in (lambda x: fatigue.thesis_equivalent_moment(x, cyc),
+              lambda x: fatigue.del_1hz(x, cyc, 10.0, 100.0),
+              lambda x: fatigue.equivalent_load(x, cyc, 25.0, 1e5)):
+        v64, g64 = jax.value_and_grad(f)(jnp.asarray(s64))
+        v32, g32 = jax.value_and_grad(f)(s32)
+        assert v32.dtype == jnp.float32 and np.isfinite(float(v32)), v32
+        assert float(v32) == pytest.approx(float(v64), rel=1e-5)
+        assert np.all(np.isfinite(np.asarray(g32)))
+        np.testing.assert_allclose(np.asarray(g32), np.asarray(g64), rtol=1e-3, atol=1e-4 * float(np.max(np.abs(g64))))
+
+
+def test_no_cycles_gives_zero_with_finite_gradient():
+    """A constant signal has no cycle with a range: S_eq = 0 and its gradient is finite."""
+    x = jnp.full((50,), 3.0)
+    cyc = fatigue.rainflow_cycles(np.asarray(x) + 1e-3 * np.sin(np.arange(50.0)))
+    v, g = jax.value_and_grad(lambda y: fatigue.del_1hz(y, cyc, 4.0, 50.0))(x)
+    assert float(v) == 0.0
+    assert np.all(np.isfinite(np.asarray(g)))

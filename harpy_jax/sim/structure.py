@@ -81,8 +81,49 @@ def structural_inputs(turbine: Turbine, n_modes: int = gen.N_MODES):
     except ImportError:
         integrals, sections = _fallback_inputs(turbine, n_modes)
         return integrals, sections, "fallback polynomial shapes"
-    integrals, sections = modal_inputs(turbine, n_modes=n_modes)
+    integrals, sections = _in_float64(lambda tb: modal_inputs(tb, n_modes=n_modes), turbine)
     return integrals, sections, "harpy_jax.structure.modes"
+
+
+def _x64_context():
+    """JAX's context manager that turns float64 on (``jax.enable_x64`` from jax 0.5 on, before
+    that ``jax.experimental.enable_x64``)."""
+    if hasattr(jax, "enable_x64"):
+        return jax.enable_x64(True)
+    from jax.experimental import enable_x64  # jax < 0.5
+
+    return enable_x64()
+
+
+def _in_float64(fn, turbine: Turbine):
+    """``fn(turbine)`` computed in float64 and returned in the turbine's dtype.
+
+    The finite-element modal analysis behind the modal integrals is ill-conditioned (bending
+    stiffnesses of 1e10 N m² beside shear and axial ones orders of magnitude apart): in float32 the
+    DTU 10 MW's modal frequencies come out up to 2.3 rad/s off and the modal masses wrong by up
+    to 350 times their float64 value, which moved case 2.0's mean tower-top yaw moment by −20 %.
+    So, when the turbine is not float64 (a float32 run), its floating arrays are upcast and the
+    analysis runs under JAX's float64 switch; the results are cast back to the turbine's dtype and
+    enter the simulation as constants (no derivative with respect to the blade structure in a
+    float32 run; float64 runs, where derivatives are taken, call ``fn`` directly as before). A
+    turbine whose arrays are being traced is passed through unchanged."""
+    leaves = jax.tree_util.tree_leaves(turbine)
+    dtype = jnp.result_type(turbine.planform.span)
+    if dtype == jnp.float64 or any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return fn(turbine)
+
+    def up(x):
+        return np.asarray(x, np.float64) if isinstance(x, (np.ndarray, jax.Array)) and jnp.issubdtype(
+            x.dtype, jnp.floating) else x
+
+    def down(x):
+        return jnp.asarray(x, dtype) if isinstance(x, np.ndarray) and np.issubdtype(x.dtype, np.floating) else (
+            jnp.asarray(x) if isinstance(x, np.ndarray) else x)
+
+    with _x64_context():
+        out = fn(jax.tree_util.tree_map(up, turbine))
+        out = jax.tree_util.tree_map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, out)
+    return jax.tree_util.tree_map(down, out)
 
 
 class FlexibleKinematics(AbstractKinematics):
