@@ -4,6 +4,7 @@
         [--discard 400] [--dt 0.05] [--nx 8192] [--nyz 32] [--fig FILE] [--grad-duration S]
         [--devices N] [--box-dtype float32|float64] [--no-ynn] [--tower-shadow none|potential]
         [--dtype float64|float32] [--induction thesis|hawc2|hawc2_yaw] [--inflow-model blade|grid]
+        [--mann-L 33.6] [--alpha-eps 0.124] [--high-freq-comp]
 
 Time step: 0.05 s by default (case 2.0's own default is 0.02 s). The DELs are converged there: the
 6 × 1000 s batch at dt = 0.01, 0.02, 0.04 and 0.05 s gives every DEL of this script (blade-root
@@ -18,7 +19,11 @@ experiments/results/README.md. ``--dt 0.02`` gives the case's default step.
 
 Boxes: harpy_jax.wind.mann with the thesis's parameters (L = 33.6 m, Γ = 3.9, αε^{2/3} = 0.124),
 nx × nyz × nyz points, dx = u·T/nx, dy = dz = 6 m (a 186 m square over the 178 m rotor), one
-jax.random key per seed. The simulation is thesis case 2.0 (flexible, tilt 5°, cone 2.5°,
+jax.random key per seed. ``--mann-L``, ``--alpha-eps`` and ``--high-freq-comp`` change them: the
+thesis's ``WT_general_properties.xlsx`` also lists HAWC2's generator (sheet ``mann_turb_x64``: L = 29.4 m,
+αε^{2/3} = 0.247799, Γ = 3.9, high-frequency compensation on), whose boxes give the flapwise M_eq 7.9 %
+below HAWC2's (experiments/results/README.md); the default stays the thesis's stated set. The
+JSON's ``"mann"`` records the parameters and each box's σ_u. The simulation is thesis case 2.0 (flexible, tilt 5°, cone 2.5°,
 shear 0.2, Ω = 0.673 rad/s) with its steady wind replaced by
 :class:`harpy_jax.wind.TurbulentWind`; ``harpy_jax.sim.simulate.run`` is vmapped over the boxes
 and run in one call (:func:`harpy_jax.sim.simulate.batch_runner`; ``--devices N``: the seeds split
@@ -180,6 +185,12 @@ def main(argv=None) -> int:
                    help="modal structural damping ratio of the flexible DOFs (the thesis's runs: 0)")
     p.add_argument("--tower-shadow", choices=("none", "potential"), default="none",
                    help="the tower's potential flow added to the turbulent wind (default none)")
+    p.add_argument("--mann-L", type=float, default=33.6,
+                   help="Mann length scale L [m] (default the thesis's 33.6, eq. 5.2)")
+    p.add_argument("--alpha-eps", type=float, default=0.124,
+                   help="Mann αε^{2/3} [m^{4/3}/s²] (default the thesis's 0.124, eq. 5.4)")
+    p.add_argument("--high-freq-comp", action="store_true",
+                   help="Mann's high-frequency compensation in the boxes (default off)")
     p.add_argument("--induction", choices=("thesis", "hawc2", "hawc2_yaw"), default="thesis",
                    help="the quasi-steady induction (the case's [aero] induction; default the thesis's)")
     p.add_argument("--inflow-model", choices=("blade", "grid"), default="blade",
@@ -210,12 +221,15 @@ def main(argv=None) -> int:
     hub_h = float(turbine.rotor.hub_height)
     dx = u * a.duration / a.nx
     dyz = 6.0
-    grid = dict(nx=a.nx, ny=a.nyz, nz=a.nyz, dx=dx, dy=dyz, dz=dyz, L=33.6, gamma=3.9)
+    grid = dict(nx=a.nx, ny=a.nyz, nz=a.nyz, dx=dx, dy=dyz, dz=dyz, L=a.mann_L, gamma=3.9,
+                high_freq_comp=a.high_freq_comp)
     t0 = time.perf_counter()
     keys = jax.random.split(jax.random.key(21), a.seeds)
-    boxes = jnp.stack([mann_box(k, 0.124, **grid) for k in keys]).astype(a.box_dtype)
+    boxes = jnp.stack([mann_box(k, a.alpha_eps, **grid) for k in keys]).astype(a.box_dtype)
     boxes.block_until_ready()
     box_s = time.perf_counter() - t0
+    # σ_u of each box over all its points, box by box (before the run: no copy of the whole batch at its peak)
+    sigma_u = [float(np.std(np.asarray(boxes[i, 0]), dtype=np.float64)) for i in range(a.seeds)]
 
     one = make_runner(model, op, case.n_steps, dx, dyz, u, hub_h)
     f = batch_runner(lambda scale, b: one(b, scale), devices=a.devices)
@@ -282,6 +296,8 @@ def main(argv=None) -> int:
         "realtime_factor": a.seeds * a.duration / wall_s, "peak_rss_MB": rss, "devices": a.devices, "no_ynn_fusions": "xla_cpu_experimental_ynn_fusion_type" in os.environ.get("XLA_FLAGS", ""),
         "box_dtype": a.box_dtype, "tower_shadow": a.tower_shadow, "damping_ratio": a.damping_ratio,
         "induction": a.induction, "inflow_model": a.inflow_model,
+        "mann": {"L": a.mann_L, "alpha_eps": a.alpha_eps, "gamma": 3.9, "high_freq_comp": a.high_freq_comp,
+                 "sigma_u_boxes": sigma_u},
         "dtype": a.dtype,
         "backend": jax.default_backend(),
     }
@@ -291,7 +307,7 @@ def main(argv=None) -> int:
                                      inflow_model=a.inflow_model)
         gnx = 1024
         gdx = u * a.grad_duration / gnx
-        gbox = mann_box(keys[0], 0.124, **dict(grid, nx=gnx, dx=gdx)).astype(a.box_dtype)
+        gbox = mann_box(keys[0], a.alpha_eps, **dict(grid, nx=gnx, dx=gdx)).astype(a.box_dtype)
         t0 = time.perf_counter()
         g = chord_gradient(make_runner(gmodel, gop, gcase.n_steps, gdx, dyz, u, hub_h), gbox,
                            keep=gcase.n_steps // 2)
