@@ -36,11 +36,13 @@ def main(argv=None) -> int:
                    help="quasi-steady induction: the thesis's yawed momentum + Glauert (default), HAWC2's "
                         "a(C_T) polynomial normal to the rotor, or that with Madsen's reduction in yaw")
     a = p.parse_args(argv)
+    def write(results):  # after each case: the cases already run are kept if a later one fails
+        if a.json:
+            Path(a.json).write_text(json.dumps(results, indent=2) + "\n")
+
     res = run_cases(a.cases, duration=a.duration, inflow_model=a.inflow_model, torsion=a.torsion,
-                    induction=a.induction)
+                    induction=a.induction, on_case=write)
     print(table(res))
-    if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
     if a.figure:
         import matplotlib
 
