@@ -9,7 +9,6 @@ Also ``harpy validate thesis [--json FILE]``. Means over the last three whole re
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -36,12 +35,8 @@ def main(argv=None) -> int:
                    help="quasi-steady induction: the thesis's yawed momentum + Glauert (default), HAWC2's "
                         "a(C_T) polynomial normal to the rotor, or that with Madsen's reduction in yaw")
     a = p.parse_args(argv)
-    def write(results):  # after each case: the cases already run are kept if a later one fails
-        if a.json:
-            Path(a.json).write_text(json.dumps(results, indent=2) + "\n")
-
     res = run_cases(a.cases, duration=a.duration, inflow_model=a.inflow_model, torsion=a.torsion,
-                    induction=a.induction, on_case=write)
+                    induction=a.induction, json_path=a.json)  # written after each case
     print(table(res))
     if a.figure:
         import matplotlib

@@ -4,8 +4,6 @@ load cases against HAWC2."""
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,11 +24,7 @@ def run(args: argparse.Namespace) -> int:
     jax.config.update("jax_enable_x64", True)
     from ..sim.validate import run_cases, table
 
-    def write(results):
-        if args.json:
-            Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
-
     res = run_cases(duration=args.duration, progress=True, induction=args.induction,
-                    inflow_model=args.inflow_model, on_case=write)
+                    inflow_model=args.inflow_model, json_path=args.json)
     print(table(res))
     return 0

@@ -112,18 +112,15 @@ def _in_float64(fn, turbine: Turbine):
     if dtype == jnp.float64 or any(isinstance(x, jax.core.Tracer) for x in leaves):
         return fn(turbine)
 
-    def up(x):
-        return np.asarray(x, np.float64) if isinstance(x, (np.ndarray, jax.Array)) and jnp.issubdtype(
-            x.dtype, jnp.floating) else x
-
-    def down(x):
-        return jnp.asarray(x, dtype) if isinstance(x, np.ndarray) and np.issubdtype(x.dtype, np.floating) else (
-            jnp.asarray(x) if isinstance(x, np.ndarray) else x)
+    def floating(x):
+        return isinstance(x, (np.ndarray, jax.Array)) and jnp.issubdtype(x.dtype, jnp.floating)
 
     with _x64_context():
-        out = fn(jax.tree_util.tree_map(up, turbine))
+        out = fn(jax.tree_util.tree_map(lambda x: np.asarray(x, np.float64) if floating(x) else x, turbine))
         out = jax.tree_util.tree_map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, out)
-    return jax.tree_util.tree_map(down, out)
+    # back outside the float64 switch: floating arrays in the turbine's dtype, the others as they are
+    return jax.tree_util.tree_map(
+        lambda x: jnp.asarray(x, dtype if floating(x) else None) if isinstance(x, np.ndarray) else x, out)
 
 
 class FlexibleKinematics(AbstractKinematics):

@@ -7,7 +7,9 @@ over the last ``n_rev`` whole revolutions (blade 1 for per-blade channels).
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -27,15 +29,15 @@ CASES = ("1.0", "1.1", "1.2", "1.3", "1.4", "2.0")
 
 def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: int | None = None,
               progress: bool = False, inflow_model: str = "blade", torsion: bool | None = None,
-              induction: str = "thesis", on_case=None) -> dict:
+              induction: str = "thesis", json_path=None) -> dict:
     """Simulate the cases; returns ``{case: {cp, thrust_N, shaft_torque_Nm, root_Mx_Nm,
     root_My_Nm (structural root moments of blade 1: aerodynamic + gravity + inertia),
     root_Mx_aero_Nm, root_My_aero_Nm (their aerodynamic parts), tip_flap_m, tip_edge_m, cp_hawc2, cp_harpy_thesis, cp_diff_hawc2_pct, wall_s,
     compile_s}, plus tip_twist_deg where the blades twist}``; ``torsion``: the cases' blade torsion
     (None: the default, on with the flexible structure, i.e. in case 2.0); ``induction``: the
-    quasi-steady induction (``Case.induction``: "thesis", "hawc2" or "hawc2_yaw"); ``on_case``:
-    called as ``on_case(results_so_far)`` after each case (the callers write their JSON there, so
-    that the cases already run are kept if a later one fails)."""
+    quasi-steady induction (``Case.induction``: "thesis", "hawc2" or "hawc2_yaw"); ``json_path``:
+    where the results so far are written as JSON after each case, so that the cases already run are
+    kept if a later one fails (None: not written)."""
     from ..io.turbine_format import load_turbine
     from .case import thesis_case
     from .simulate import simulate, with_sections
@@ -72,8 +74,8 @@ def run_cases(cases=CASES, duration: float = 60.0, n_rev: int = 3, n_sections: i
         r["inflow_model"] = inflow_model
         r["induction"] = induction
         out[name] = r
-        if on_case is not None:
-            on_case(dict(out))
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(out, indent=2) + "\n")
     return out
 
 
